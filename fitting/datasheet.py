@@ -37,7 +37,7 @@ Steps (:func:`rod_table`):
    H_m + D_M B_tip(H_m) = h_tip_oe with B_tip(H_m) the tip of the symmetric material loop of
    tip field H_m (a minor loop of the material).
 4. **Curves**, in H_i: the ascending branch of that loop (-H_m -> H_m) and four first-order
-   reversal curves rising from its descending branch at B = -0.6, -0.2, +0.2, +0.6 B_tip
+   reversal curves rising from its descending branch at B = -0.95, -0.8, -0.4, +0.4 B_tip
    (:data:`fitting.surrogate.ASCENDING_BEGIN_FRACTIONS`) to the tip, sampled as in
    :mod:`fitting.surrogate`.
 5. **Table**: :func:`fitting.ge1964.build_table` with ``d_m = D_M`` (it applies H_e = H_i +

@@ -173,7 +173,37 @@ class Fit:
         return np.polynomial.polynomial.polyval(np.asarray(x_oe, dtype=np.float64), self.coefficients)
 
 
-def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", begin=None) -> Fit:
+def _lsi(e, f, g, h):
+    """min ||e x - f|| subject to g x >= h (Lawson & Hanson, *Solving Least Squares Problems*,
+    1974, ch. 23): with e = Q R, z = R x - Q^T f turns it into the least-distance problem
+    min ||z|| s.t. (g R^-1) z >= h - g R^-1 Q^T f, solved exactly by one non-negative least
+    squares problem (ch. 23, algorithm LDP). Deterministic; returns (x, active) with ``active``
+    the number of constraints that bind."""
+    from scipy.optimize import nnls
+
+    q, r = np.linalg.qr(e)
+    x_free = np.linalg.solve(r, q.T @ f)
+    if np.all(g @ x_free >= h):
+        return x_free, 0
+    gr = np.linalg.solve(r.T, g.T).T  # g R^-1
+    hh = h - gr @ (q.T @ f)
+    n = e.shape[1]
+    # LDP: u >= 0 minimising || [gr^T; hh^T] u - e_{n+1} ||
+    a = np.vstack([gr.T, hh[None, :]])
+    rhs = np.zeros(n + 1)
+    rhs[-1] = 1.0
+    u, _ = nnls(a, rhs, maxiter=50 * a.shape[1])
+    resid = a @ u - rhs
+    if abs(resid[-1]) < 1e-12:
+        raise ValueError("the monotonic fit is infeasible (the constraints contradict each other)")
+    z = -resid[:n] / resid[-1]
+    x = np.linalg.solve(r, z + q.T @ f)
+    return x, int(np.count_nonzero(u > 0))
+
+
+def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", begin=None,
+                   monotone: bool = False, monotone_to: float | None = None,
+                   min_slope: float = 0.0, monotone_points: int = 201) -> Fit:
     """Least-squares polynomial of a translated ascending branch (Appendix II; section 4.3.1.2).
 
     The branch is translated so that its beginning point is (0, 0) (eqs. II-3..II-6), the
@@ -193,6 +223,16 @@ def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", 
             same sum of squares; "normal" squares the condition number.
         begin: optional (h_begin_oe, b_begin_g) to translate from instead of the first point;
             then every point is fitted (otherwise points 2..N, as in Appendix II).
+        monotone: also require dB/dX >= 0 at ``monotone_points`` evenly spaced X over the fitted
+            range (``solver="qr"`` only). Not in the report: a degree-7 fit to a reversal curve
+            that starts with a small reversible slope can dip just after its beginning, which the
+            tracer would follow as a flux density falling while the field rises. The problem
+            stays a linear least squares with linear inequalities, solved exactly
+            (Lawson-Hanson LSI via NNLS, :func:`_lsi`); where the unconstrained fit is already
+            monotonic the result is the same fit.
+        monotone_to: translated field X (Oe) up to which the slope constraint holds (default:
+            the fitted range).
+        min_slope: the smallest slope dB/dX allowed, G/Oe (default 0).
 
     Returns:
         :class:`Fit` (coefficients a0..aD in G/Oe**j).
@@ -224,7 +264,18 @@ def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", 
             # b_D = t - sum_{j<D} b_j, so y - t u^D = sum_{j<D} b_j (u^j - u^D)
             design = u[:, None] ** powers[:-1] - u[:, None] ** degree
             rhs = y - t * u**degree
-        if design.shape[1]:
+        if design.shape[1] and monotone:
+            u_to = max(1.0, float(np.max(u))) if monotone_to is None else float(monotone_to) / scale
+            ug = np.linspace(0.0, u_to, int(monotone_points))[:, None]
+            floor = np.full(ug.shape[0], float(min_slope) * scale)  # dB/du >= min_slope * scale
+            if end is None:
+                g, hg = powers * ug ** (powers - 1), floor
+            else:
+                g = powers[:-1] * ug ** (powers[:-1] - 1) - degree * ug ** (degree - 1)
+                hg = floor - t * degree * ug[:, 0] ** (degree - 1)
+            scaled, _ = _lsi(design, rhs, g, hg)
+            condition = float(np.linalg.cond(design))
+        elif design.shape[1]:
             q, r = np.linalg.qr(design)
             scaled = np.linalg.solve(r, q.T @ rhs)
             condition = float(np.linalg.cond(design))
@@ -234,6 +285,8 @@ def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", 
             scaled = np.append(scaled, t - scaled.sum())
         coeffs = scaled / scale**powers
     elif solver == "normal":
+        if monotone:
+            raise ValueError("monotone=True needs solver='qr'")
         design = x[:, None] ** powers
         matrix = design.T @ design  # the sums of H_S^(i+j) of eq. II-8
         rhs = design.T @ y
@@ -424,7 +477,7 @@ def _box_average(neighbours, b_begin, x_end, b_tip, samples):
 
 def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7, h_tip_oe: float,
                 b_tip_g: float, d_m: float | None = None, samples: int = 400,
-                top_margin: float = 1e-3, solver: str = "qr") -> ReferenceCurves:
+                top_margin: float = 1e-3, solver: str = "qr", monotone: bool = True) -> ReferenceCurves:
     """The 11-curve reference table of section 4.3.1.2 (Figure 4-5) from measured branches.
 
     Args:
@@ -443,6 +496,9 @@ def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7,
         samples: points sampled along each interpolated curve for its fit.
         top_margin: the top curve lies at B_tip (1 + top_margin).
         solver: least-squares solver, see :func:`fit_translated`.
+        monotone: fit every curve with dB/dX >= 0 over its fitted range (see
+            :func:`fit_translated`; a documented addition to the report's least squares, which
+            changes nothing where the report's fit is monotonic already). Needs ``solver="qr"``.
 
     Returns:
         :class:`hystjax.ReferenceCurves` in Oe and G, rows ordered by a0. The construction
@@ -451,6 +507,13 @@ def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7,
     b_tip = float(b_tip_g)
     dm = 0.0 if d_m is None else float(d_m)
     h_tip = float(h_tip_oe) + dm * b_tip
+    # the slope floor and the reach of the monotonic constraint: 1e-3 B_tip per 2 H_tip, up to
+    # 10 % beyond each curve's usable range (capped at 2 H_tip), the margins of
+    # fitting.joint.Penalties, so that the joint fit starts from a table its penalties accept
+    floor = 1e-3 * b_tip / (2.0 * h_tip) if monotone else 0.0
+
+    def reach(x_need):
+        return min(1.1 * x_need, 2.0 * h_tip)
 
     def corrected(branch):
         h, b = _branch_arrays(branch)
@@ -459,7 +522,8 @@ def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7,
     # curve 1
     h1, b1 = corrected(major_ascending)
     x1 = h1 + h_tip
-    fit1 = fit_translated(x1, b1, degree, begin=(0.0, -b_tip), end=(2.0 * h_tip, b_tip), solver=solver)
+    fit1 = fit_translated(x1, b1, degree, begin=(0.0, -b_tip), end=(2.0 * h_tip, b_tip), solver=solver,
+                          monotone=monotone, min_slope=floor)
     rows = [fit1.coefficients]
     rise = _tip_continuation(x1, b1, 2.0 * h_tip)
 
@@ -476,7 +540,8 @@ def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7,
                              "inside the major loop")
         x_need = odd_ends[-1]
         xx, yy = _extended(x, y, x_end, x_need, b_tip, rise)
-        fit = fit_translated(xx, yy, degree, end=(x_end, b_tip), solver=solver)
+        fit = fit_translated(xx, yy, degree, end=(x_end, b_tip), solver=solver, monotone=monotone,
+                             monotone_to=reach(x_need), min_slope=floor)
         odd_rows.append(fit.coefficients)
         odd_ends.append(x_end)
     top = np.zeros(degree + 1)
@@ -495,7 +560,9 @@ def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7,
         neighbours = [(odd_rows[j], odd_ends[j]) for j in (i - 1, i) if j < len(odd_rows)]
         x, y = _box_average(neighbours, b_begin, x_end, b_tip, samples)
         x, y = _extended(x, y, x_end, x_need, b_tip, rise)
-        return fit_translated(x, y, degree, end=(x_end, b_tip), solver=solver).coefficients
+        return fit_translated(x, y, degree, end=(x_end, b_tip), solver=solver,
+                              monotone=monotone, monotone_to=reach(x_need),
+                              min_slope=floor).coefficients
 
     rows = [odd_rows[0]]
     for i in range(1, len(odd_rows)):

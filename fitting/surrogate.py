@@ -14,9 +14,15 @@ demagnetisation, as Figure 4-3 was plotted) and flux density B (G):
 * ``major-ascending`` and ``major-descending``: the symmetric major loop with its tip at
   8 kG (H_i = 0.405 - 1.5e-5 * 8000 = 0.285 Oe, Table 4-1 less the rod's D_M B of eq. 1);
 * four ``ascending`` curves (the report's "second-class curves", reference curves 3, 5, 7, 9):
-  first-order reversal curves that begin on the major descending branch at B = -0.6, -0.2,
-  +0.2 and +0.6 B_tip and rise to the tip (the report does not give where its four began;
-  these are spread evenly along the branch);
+  first-order reversal curves that begin on the major descending branch at B = -0.95, -0.8,
+  -0.4 and +0.4 B_tip and rise to the tip (the report does not give where its four began).
+  They are spread over the branch's *field* range, where the reversal curves differ (reversal
+  fields -0.20, -0.125, -0.072, -0.007 Oe of the tip's -0.285 Oe), not evenly in B: the tracer
+  interpolates between neighbouring curves at equal translated field X (eqs. 72-76), and on
+  this square loop four curves evenly spaced in B (-0.6 ... +0.6) all begin within 0.11 Oe of
+  each other and leave the gap to curve 1 (the lower tip) 0.19 Oe wide. Measured with
+  :mod:`fitting.validation`: held-out FORCs near the lower tip are then missed by up to 1570 G
+  (20 % of B_tip) against 330 G with these levels;
 * one ``descending`` curve for validation like Figure 4-8 ("the longest descending branch of a
   minor loop"): the descending branch of a minor loop that leaves the major ascending branch at
   B = +0.3 B_tip and falls to H_i = -0.75 H_tip (turned about the origin it begins at -0.3 B_tip
@@ -159,7 +165,7 @@ PLAUSIBLE_HC_OE = (0.02, 0.05)
 #: Plausible remanence of the 8 kG loop as a fraction of its tip B (see the module docstring).
 PLAUSIBLE_BR_FRACTION = (0.35, 0.8)
 #: Where the four ascending curves begin on the major descending branch, as B / B_tip.
-ASCENDING_BEGIN_FRACTIONS = (-0.6, -0.2, 0.2, 0.6)
+ASCENDING_BEGIN_FRACTIONS = (-0.95, -0.8, -0.4, 0.4)
 #: Where the validation minor-loop branch leaves the major ascending branch, as B / B_tip ...
 MINOR_BEGIN_FRACTION = 0.3
 #: ... and where it ends, as H / H_tip.
@@ -333,6 +339,89 @@ class PreisachModel:
             out[i] = output() + float(self.reversible(h))
         return out
 
+    def _irreversible(self, stack, cur, fixed=(1, 0.0)) -> float:
+        """B_irr (G) of the turning-point stack ``stack`` (alternating, from a minimum) with the
+        present field ``cur`` (Oe). ``fixed = (L, s)``: the pairs (pts[i-1], pts[i]) for i < L
+        are known to sum to ``s`` (a stack prefix the history cannot wipe out)."""
+        pts = stack + [cur]
+        first, total = fixed
+        alphas, betas, signs = [], [], []
+        for i in range(first, len(pts)):
+            if i % 2 == 1:
+                alphas.append(pts[i]); betas.append(pts[i - 1]); signs.append(2.0)
+            else:
+                alphas.append(pts[i - 1]); betas.append(pts[i]); signs.append(-2.0)
+        irr = -self.p.w_irr_g + total
+        if alphas:
+            irr += float(np.dot(signs, self.everett(np.array(alphas), np.array(betas))))
+        return irr
+
+    @staticmethod
+    def _moved(stack, cur, rising, h):
+        """The stack after the field moves from ``cur`` to ``h`` (turning point pushed on a
+        reversal; the wiping-out rule), as new objects."""
+        stack = list(stack)
+        if h == cur:
+            return stack, cur, rising
+        up = h > cur
+        if up != rising:
+            stack.append(cur)
+            rising = up
+        while len(stack) >= 3 and ((up and h >= stack[-2]) or (not up and h <= stack[-2])):
+            del stack[-2:]
+        return stack, h, rising
+
+    def rod_trace(self, fields_e_oe, *, d_m: float, h_m: float, ascending: bool = True,
+                  xtol: float = 1e-13) -> tuple[np.ndarray, np.ndarray]:
+        """The response of a *rod* of this material to an applied-field history: B (G) and the
+        internal field H_i (Oe) at each sample of ``fields_e_oe`` (the rod's external field
+        H_e, Oe), with the demagnetisation relation of the report's eq. 1,
+        H_e = H_i + D_M B(H_i), solved exactly at every sample (Brent's method on the monotonic
+        function H_i -> H_i + D_M B(H_i) along the present branch, given the history so far).
+
+        The rod starts as the GE tracer's rule 1 starts it: on the symmetric major loop of
+        internal tip field ``h_m`` (Oe; external tip h_m + D_M B_tip), on its ascending branch
+        if ``ascending`` (the sample path is preceded by the AC-demagnetised state, then +h_m,
+        then -h_m), else on its descending branch. This is the "known model's rod response"
+        that a fitted table's traced B is judged against (issue #4).
+        """
+        h_e = np.asarray(fields_e_oe, dtype=float).ravel()
+        d_m = float(d_m)
+        # AC-demagnetised, then the major loop's far tip
+        stack, cur, rising = [-math.inf], -math.inf, True
+        for k in range(401):
+            amp = 5.0 * (1.0 - k / 400)
+            stack, cur, rising = self._moved(stack, cur, rising, amp if k % 2 == 0 else -amp)
+        for h in ((h_m, -h_m) if ascending else (-h_m, h_m)):
+            stack, cur, rising = self._moved(stack, cur, rising, float(h))
+        # the AC-demagnetisation's turning points beyond +-h_m stay on the stack as long as
+        # |H_i| < h_m: their pairs' sum is computed once
+        n_outer = max(i for i, v in enumerate(stack) if abs(v) > abs(h_m) * (1 + 1e-9)) + 1
+        cached = (n_outer, self._irreversible(stack[:n_outer], stack[n_outer - 1] if n_outer > 1
+                                              else -math.inf) + self.p.w_irr_g) if n_outer > 1 else (1, 0.0)
+        limit = min(abs(v) for v in stack[:n_outer] if math.isfinite(v)) if n_outer > 1 else math.inf
+        b_s = self.p.b_s_g
+        out_b, out_h = np.empty(h_e.size), np.empty(h_e.size)
+        outer = stack[:n_outer]
+
+        def irr(st, c):
+            return self._irreversible(st, c, cached if abs(c) < limit and st[:n_outer] == outer
+                                      else (1, 0.0))
+
+        def g(x, stack, cur, rising, target):
+            st, c, _ = self._moved(stack, cur, rising, x)
+            return x + d_m * (irr(st, c) + float(self.reversible(x))) - target
+
+        for i, target in enumerate(h_e):
+
+            span = d_m * (b_s + 1.0) + 1e-3
+            x = brentq(g, target - span, target + span, args=(stack, cur, rising, target), xtol=xtol,
+                       rtol=4 * np.finfo(float).eps)
+            stack, cur, rising = self._moved(stack, cur, rising, x)
+            out_h[i] = x
+            out_b[i] = irr(stack, cur) + float(self.reversible(x))
+        return out_b, out_h
+
 
 # --------------------------------------------------------------------------------------------
 # Fitting the tips
@@ -401,7 +490,7 @@ def generate(params: PreisachParams = DEFAULT_PARAMS, *, b_tip_g: float = 8000.0
         h_r = model.field_on_descending(frac * b_m, h_m)
         h, b = _resample(lambda x, h_r=h_r: model.ascending_reversal(x, h_r, h_m), h_r, h_m,
                          n_curve)
-        out.append(Branch(f"ascending-B{frac:+.1f}", "ascending", h, b))
+        out.append(Branch(f"ascending-B{frac:+.2f}", "ascending", h, b))
     h_a = model.field_on_ascending(MINOR_BEGIN_FRACTION * b_m, h_m)
     h_b = MINOR_END_FIELD_FRACTION * h_m
     h, b = _resample(lambda x: model.descending_reversal(x, h_a, h_m), h_a, h_b, n_curve)
@@ -412,7 +501,7 @@ def generate(params: PreisachParams = DEFAULT_PARAMS, *, b_tip_g: float = 8000.0
 def provenance_lines(params: PreisachParams = DEFAULT_PARAMS) -> list[str]:
     """The ``# provenance:`` lines of the shipped CSV (without the prefix)."""
     p = params
-    begins = ", ".join(f"{f:+.1f}" for f in ASCENDING_BEGIN_FRACTIONS)
+    begins = ", ".join(f"{f:+.2f}" for f in ASCENDING_BEGIN_FRACTIONS)
     return [
         ("SYNTHETIC surrogate of the lost Allegheny Ludlum 8-kilogauss ring-sample set for AEM "
          "4750 (48% Ni-Fe) of the GE 1964 report (section 4.3.1.1, Figure 4-3); NOT a measurement"),

@@ -24,7 +24,9 @@ from .simulator import SimConfig, SimParams, Spacecraft
 INCH = 0.0254  # m
 
 #: Reference-curve tables embedded in the package (hystjax/data/NAME.json).
-EMBEDDED_CURVES = ("placeholder-aem4750", "placeholder-hymu80-rod-95x1mm")
+#: Both are fitted by the fitting package to SYNTHETIC data (fitting/defaults.py says how;
+#: tools/make_embedded_curves.py rewrites them); each file's provenance says what it is.
+EMBEDDED_CURVES = ("surrogate-aem4750", "datasheet-hymu80-rod-95x1mm")
 
 
 def embedded_curves_file(name: str) -> CurvesFile:
@@ -88,7 +90,7 @@ NWL = {
             dict(_GE_ROD, axis_body=[0.0, 0.0, 1.0]),
             dict(_GE_ROD, axis_body=[0.0, 0.0, 1.0]),
         ],
-        "curves": "placeholder-aem4750",
+        "curves": "surrogate-aem4750",
     },
     "initial": {"roll_deg": 20.0, "pitch_deg": 30.0, "yaw_deg": 0.0, "rates_orbital_deg_s": [0.0, 0.0, 0.0]},
     "run": {"orbits": 20.0, "dt_s": 10.0, "steps_per_save": 6, "field": "dipole", "rod_update": "report"},
@@ -104,7 +106,9 @@ NWL = {
         "0.05 kg/m with a 10 lb tip mass along +X",
         "spacecraft.residual_moment_A_m2": "the report: the NWL satellite's fixed moments are negligible",
         "spacecraft.rods.pole_factor": "from the report (0.73, section 3.3)",
-        "spacecraft.curves": "PLACEHOLDER table from a synthetic analytic loop until fitted tables land",
+        "spacecraft.curves": "the GE report's pipeline and 1.15 stretch (section 4.3.1) fitted to the "
+        "SYNTHETIC surrogate 8 kG AEM 4750 data set (the report's curves are lost): tip 0.598 Oe, "
+        "9231 G, like the report's 0.5924 Oe, 9200 G",
         "initial": "assumed release: 20 deg roll, 30 deg pitch, at rest in the orbital frame",
     },
 }
@@ -135,7 +139,7 @@ QUETZAL1 = {
             {"axis_body": [0.0, 1.0, 0.0], "length_in": 95e-3 / INCH, "diameter_in": 1e-3 / INCH,
              "pole_factor": design.GE_POLE_FACTOR},
         ],
-        "curves": "placeholder-hymu80-rod-95x1mm",
+        "curves": "datasheet-hymu80-rod-95x1mm",
     },
     "initial": {"roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0, "rates_orbital_deg_s": [25.0, -25.0, 25.0]},
     "run": {"orbits": 2.0, "dt_s": 0.5, "steps_per_save": 20, "field": "dipole", "rod_update": "report"},
@@ -144,8 +148,9 @@ QUETZAL1 = {
         "spacecraft.inertia_kg_m2": "assumed: a 1.2 kg 1U cube (10 cm sides) with the mass slightly "
         "concentrated along Z",
         "spacecraft.rods.pole_factor": "assumed equal to the GE report's 0.73 (which is for l/d = 545 rods)",
-        "spacecraft.curves": "PLACEHOLDER table (synthetic analytic loop stretched to a 95 x 1 mm rod's "
-        "sheared loop) until fitted tables land",
+        "spacecraft.curves": "datasheet-path table (fitting.datasheet) of a 95 x 1 mm HyMu-80 rod from "
+        "recalled vendor values (Bs 7.4 kG, Br 3.5 kG, Hc 0.012 Oe), tip 0.6 Oe: SYNTHETIC, not a "
+        "measurement of Quetzal-1's rods",
         "initial": "assumed: 25 deg/s on each axis, the tumble reported after deployment",
     },
 }

@@ -235,3 +235,73 @@ def test_save_round_trip(fitted, tmp_path):
     assert back.provenance == text and "1.5e-05" in text and "analytic_loop" in text
     np.testing.assert_allclose(np.asarray(back.curves.coefficients), np.asarray(table.coefficients),
                                rtol=1e-12)
+
+
+def _surrogate_branches():
+    import importlib.resources
+
+    from fitting import readers
+
+    source = importlib.resources.files("fitting") / "data" / "surrogate-al-8kg.csv"
+    with importlib.resources.as_file(source) as path:
+        loops = readers.read_long_csv(path)
+    return loops.major_ascending(), loops.ascending()
+
+
+def test_monotone_least_squares_matches_an_independent_solver():
+    """The LSI solution (Lawson-Hanson via NNLS) equals scipy's SLSQP on the same constrained
+    problem: a noisy rising curve with a dip, degree 7, through the end point, dB/dX >= 0."""
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(3)
+    x = np.linspace(0.0, 0.5, 80)
+    y = 4000.0 * np.tanh(6.0 * x) - 300.0 * np.exp(-((x - 0.02) / 0.02) ** 2) + rng.normal(0, 20, x.size)
+    end = (0.5, 4000.0)
+    fit = ge1964.fit_translated(x, y, 7, begin=(0.0, 0.0), end=end, monotone=True)
+    free = ge1964.fit_translated(x, y, 7, begin=(0.0, 0.0), end=end)
+    xs = np.linspace(0.0, 0.5, 201)
+    slope = np.polynomial.polynomial.polyval(xs, np.polynomial.polynomial.polyder(fit.coefficients))
+    slope_free = np.polynomial.polynomial.polyval(xs, np.polynomial.polynomial.polyder(free.coefficients))
+    assert slope_free.min() < -1000.0 and slope.min() >= -1e-6 * np.abs(slope).max()
+    assert fit(0.5) == pytest.approx(4000.0, abs=1e-6)
+    # the same problem in the scaled variables u = X / 0.5, B / 4000, solved by SLSQP
+    u, us, yn = x / 0.5, xs / 0.5, y / 4000.0
+    p = np.arange(1, 8)
+
+    def model(c):
+        c = np.append(c, 1.0 - c.sum())
+        return (u[:, None] ** p) @ c, (p * us[:, None] ** (p - 1)) @ c
+
+    start = free.coefficients[1:-1] * 0.5 ** p[:-1] / 4000.0
+    res = minimize(lambda c: np.sum((model(c)[0] - yn) ** 2), start, method="SLSQP",
+                   constraints=[{"type": "ineq", "fun": lambda c: model(c)[1]}],
+                   options={"maxiter": 1000, "ftol": 1e-15})
+    assert res.success, res.message
+    assert np.sum((fit(x) - y) ** 2) <= res.fun * 4000.0**2 * (1 + 1e-6)
+    np.testing.assert_allclose(fit(x), 4000.0 * model(res.x)[0], atol=1.0)
+
+
+def test_monotone_constraint_changes_nothing_where_the_fit_is_monotonic(fitted):
+    """On the analytic ring data every unconstrained curve rises already: the constrained
+    pipeline gives the report's least-squares table to rounding."""
+    table, major, curves = fitted
+    plain = ge1964.build_table(major, curves, h_tip_oe=H_TIP - D_M * B_TIP, b_tip_g=B_TIP, d_m=D_M,
+                               monotone=False)
+    np.testing.assert_allclose(table.coefficients, plain.coefficients, rtol=1e-9, atol=1e-6)
+
+
+def test_monotone_pipeline_on_the_surrogate_removes_the_dips():
+    """The Preisach surrogate's reversal curves start with a small reversible slope; the
+    report's unconstrained degree-7 fits dip there (check_curves says so), the constrained ones
+    do not, at a small cost in residual."""
+    major, ascending = _surrogate_branches()
+    kw = dict(h_tip_oe=float(major.h_oe[-1]), b_tip_g=float(major.b_g[-1]), d_m=D_M)
+    plain = ge1964.build_table(major, ascending, monotone=False, **kw)
+    mono = ge1964.build_table(major, ascending, **kw)
+    assert len(hystjax.check_curves(plain)) >= 5
+    assert hystjax.check_curves(mono) == []
+    r_plain = ge1964.residual_report([major, *ascending], plain, d_m=D_M)
+    r_mono = ge1964.residual_report([major, *ascending], mono, d_m=D_M)
+    assert r_mono.max_error < 1.2 * r_plain.max_error and r_mono.max_error < 0.02 * float(major.b_g[-1])
+    with pytest.raises(ValueError, match="solver='qr'"):
+        ge1964.build_table(major, ascending, solver="normal", **kw)

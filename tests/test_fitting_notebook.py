@@ -30,8 +30,9 @@ def test_notebook_fits_stretches_and_validates(tmp_path, monkeypatch):
     assert s["b_tip_g"] == pytest.approx(8027.0, abs=1.0)
     # Appendix II residuals: measured 118 G worst (curve 1), 1.5 % of B_tip
     assert s["fit_max_error_g"] < 150.0
-    # the degree-7 wiggles at the curves' start are reported, not hidden (8 findings measured)
-    assert s["n_findings"] > 0
+    # the plain degree-7 fit dips after the curves' start (check_curves finds it); the
+    # monotonic fit does not
+    assert s["n_findings_plain"] > 0 and s["n_findings"] == 0
 
     # curves.json: the stretched 11-curve table with the report's 9.2 kG tip (F = 1.15 of 8027 G)
     import hystjax
@@ -42,10 +43,14 @@ def test_notebook_fits_stretches_and_validates(tmp_path, monkeypatch):
     assert float(table.b_tip) == pytest.approx(1.15 * s["b_tip_g"], rel=1e-9)
     assert float(table.h_tip) == pytest.approx(0.4054 / s["stretch_c"], rel=1e-3)
 
-    # held-out minor branch traced through the fitted table: measured max 142 G, RMS 94 G
-    assert s["held_out_max_g"] < 180.0
-    assert s["held_out_rms_g"] < 120.0
+    # held-out minor branch traced through the fitted table: measured max 249 G, RMS 153 G
+    assert s["held_out_max_g"] < 280.0
+    assert s["held_out_rms_g"] < 180.0
     assert all(math.isfinite(v) for v in s["joint_held_out"])
+    # held-out histories from the known model's rod response (small mode): within 5 % of B_tip
+    for group in ("FORCs across the range", "descending minor branches", "random histories"):
+        pipe_max, pipe_rms, joint_max, joint_rms = s["holdout"][group]
+        assert pipe_max < 0.05 * s["b_tip_g"] and joint_max < 0.06 * s["b_tip_g"], group
 
     for name in s["charts"]:
         png = tmp_path / name

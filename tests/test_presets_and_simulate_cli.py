@@ -16,19 +16,27 @@ from hystjax.cli import main
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
-def test_embedded_placeholder_tables_are_the_synthetic_table_and_its_eq6_stretch(curves):
-    base = presets.embedded_curves("placeholder-aem4750")
-    np.testing.assert_allclose(base.coefficients, curves.coefficients, rtol=1e-14)
-    hymu = presets.embedded_curves("placeholder-hymu80-rod-95x1mm")
-    flux = float(hymu.b_tip) / float(curves.b_tip)
-    c = float(curves.h_tip) / float(hymu.h_tip)
-    powers = np.arange(curves.coefficients.shape[1])
-    np.testing.assert_allclose(hymu.coefficients, flux * c**powers * np.asarray(curves.coefficients), rtol=1e-12)
-    assert float(hymu.h_tip) == 0.6 and float(hymu.b_tip) == pytest.approx(0.6 / 4.71e-4, abs=0.1)
-    for table in (base, hymu):
-        assert hystjax.check_curves(table) == []
-    for name in presets.EMBEDDED_CURVES:
-        assert "PLACEHOLDER" in presets.embedded_curves_file(name).provenance
+def test_embedded_tables_are_what_the_fitting_tools_make():
+    """The shipped tables equal a fresh run of fitting.defaults (the surrogate through the GE
+    pipeline and eq. 6 stretch; the HyMu-80 datasheet path), pass check_curves, and say so."""
+    from fitting import defaults
+
+    assert set(presets.EMBEDDED_CURVES) == set(defaults.EMBEDDED)
+    for name, make in defaults.EMBEDDED.items():
+        fresh, provenance = make()
+        shipped = presets.embedded_curves_file(name)
+        np.testing.assert_allclose(shipped.curves.coefficients, fresh.coefficients, rtol=1e-9, atol=1e-9)
+        assert float(shipped.curves.h_tip) == pytest.approx(float(fresh.h_tip), rel=1e-12)
+        assert float(shipped.curves.b_tip) == pytest.approx(float(fresh.b_tip), rel=1e-12)
+        assert shipped.provenance == provenance and "SYNTHETIC" in provenance
+        assert hystjax.check_curves(shipped.curves) == []
+    aem = presets.embedded_curves("surrogate-aem4750")
+    # the report's stretch: 8 kG x 1.15, tip field near the report's 0.5924 Oe
+    assert float(aem.b_tip) == pytest.approx(1.15 * 8000.0, rel=0.01)
+    assert float(aem.h_tip) == pytest.approx(0.5924, rel=0.02)
+    hymu = presets.embedded_curves("datasheet-hymu80-rod-95x1mm")
+    # a 95 x 1 mm rod: sheared almost to B = H_e / D_M (D_M = 4.71e-4 Oe/G)
+    assert float(hymu.h_tip) == pytest.approx(0.6, rel=1e-12) and 0.9 * 0.6 / 4.71e-4 < float(hymu.b_tip) < 0.6 / 4.71e-4
 
 
 def test_presets_are_plain_data_with_labelled_assumptions():
@@ -93,7 +101,7 @@ def test_simulate_command_writes_documented_outputs(tmp_path, capsys):
     env = summary["off_vertical_max_deg_per_orbit"]
     assert len(env) == 1
     assert env[0] == pytest.approx(np.max(data[:, header.index("off_vertical [deg]")]), abs=1e-9)
-    assert summary["preset"]["name"] == "nwl" and "PLACEHOLDER" in summary["curves_provenance"]
+    assert summary["preset"]["name"] == "nwl" and "SYNTHETIC" in summary["curves_provenance"]
     for png in ("angles.png", "envelope.png", "rods_bh.png"):
         assert (out / png).read_bytes()[:8] == PNG
     assert not list(out.glob("*.partial"))

@@ -1,0 +1,128 @@
+"""Judging a fitted table against the known model that made its data (issue #4, "what must be
+shown"): the surrogate's Preisach model (:mod:`fitting.surrogate`) is the truth, its ring-sample
+branches are the training data (demagnetisation-corrected with the report's eq. 1), and the
+table's *traced* B is compared with the model's *rod* response
+(:meth:`fitting.surrogate.PreisachModel.rod_trace`, H_e = H_i + D_M B solved exactly) on
+histories that were never fitted:
+
+* **FORCs across the whole range** -- from the upper tip down the major branch to a reversal and
+  back up to the tip, for reversals at B / B_tip = -0.98 ... +0.98 on the descending branch
+  (including close to both tips, where the interpolation between curves 1 and 3, and between 9
+  and the top, is hardest), none at the four training levels;
+* **descending minor branches** -- up the major ascending branch to B / B_tip = -0.9 ... +0.9,
+  then down to the lower tip (the report's Figure 4-8 test, at several levels);
+* **random histories** -- smooth random fields (a sum of sinusoids with random amplitudes and
+  phases, decaying and growing like an attitude history) inside the major loop.
+
+Units: H in Oe (the rod's applied field H_e unless named ``_i``), B in G.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import ge1964, joint
+from .surrogate import PreisachModel
+
+__all__ = [
+    "FORC_LEVELS",
+    "MINOR_LEVELS",
+    "holdout_groups",
+    "random_history",
+    "training_measurements",
+]
+
+#: Reversal levels (B / B_tip on the descending major branch) of the held-out FORCs; the
+#: training curves begin at -0.95, -0.8, -0.4, +0.4 (fitting.surrogate.ASCENDING_BEGIN_FRACTIONS).
+FORC_LEVELS = (-0.98, -0.9, -0.6, -0.2, 0.0, 0.2, 0.6, 0.8, 0.9, 0.98)
+#: Levels (B / B_tip on the ascending major branch) where the held-out descending branches start.
+MINOR_LEVELS = (-0.9, -0.5, 0.0, 0.5, 0.9)
+
+
+def training_measurements(loops, d_m: float = ge1964.D_M_REPORT) -> list[joint.Measurement]:
+    """The joint fit's training histories from a ring-sample loop set (``fitting.readers``
+    ``LoopSet``, H_i in Oe, B in G): the major loop, and each ascending curve as a first-order
+    reversal history, all in H_e = H_i + D_M B (eq. 1)."""
+    major, down = loops.major_ascending(), loops.major_descending()
+    he_up = ge1964.demag_correct(major.h_oe, major.b_g, d_m)
+    he_down = ge1964.demag_correct(down.h_oe, down.b_g, d_m)
+    h_tip_e = float(he_up[-1])
+    out = [joint.major_loop_measurement(he_up, major.b_g, he_down, down.b_g)]
+    for curve in loops.ascending():
+        h_e = ge1964.demag_correct(curve.h_oe, curve.b_g, d_m)
+        out.append(joint.forc_measurement(h_e[0], h_e, curve.b_g, h_tip_e))
+    return out
+
+
+def random_history(rng: np.random.Generator, h_tip_oe: float, n: int, *, cycles: float = 12.0,
+                   harmonics: int = 4, fill: float = 0.95) -> np.ndarray:
+    """A smooth random applied-field history (Oe) of ``n`` samples inside +-``fill`` H_tip: a sum
+    of ``harmonics`` sinusoids of random frequency (up to ``cycles`` cycles over the history),
+    amplitude and phase, under a slowly varying random envelope."""
+    t = np.linspace(0.0, 1.0, n)
+    h = np.zeros(n)
+    for _ in range(harmonics):
+        f = rng.uniform(1.0, cycles)
+        h += rng.uniform(0.3, 1.0) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    envelope = 0.4 + 0.6 * np.abs(np.sin(np.pi * (t * rng.uniform(0.5, 1.5) + rng.uniform())))
+    h *= envelope
+    return fill * h_tip_oe * h / np.max(np.abs(h))
+
+
+def holdout_groups(model: PreisachModel, *, h_m_oe: float, d_m: float = ge1964.D_M_REPORT,
+                   forc_levels=FORC_LEVELS, minor_levels=MINOR_LEVELS, n_random: int = 3,
+                   random_samples: int = 600, samples: int = 60, seed: int = 0
+                   ) -> dict[str, list[joint.Measurement]]:
+    """Held-out measurements made by the known model's rod response.
+
+    Args:
+        model: the material model (ring-sample, internal field).
+        h_m_oe: internal tip field of the major loop the table was fitted to, Oe.
+        d_m: demagnetisation factor of the rod, Oe/G (eq. 1).
+        forc_levels, minor_levels: see :data:`FORC_LEVELS`, :data:`MINOR_LEVELS`.
+        n_random, random_samples: number and length of the random histories.
+        samples: points per branch leg.
+        seed: seed of the random histories.
+
+    Returns:
+        {"FORCs across the range": [...], "descending minor branches": [...],
+        "random histories": [...]} of :class:`fitting.joint.Measurement`; B is the model's rod
+        response at every sample (NaN on legs that only drive the history).
+    """
+    b_m = float(model.tip(h_m_oe))
+    h_tip_e = h_m_oe + d_m * b_m
+    groups: dict[str, list[joint.Measurement]] = {}
+
+    forcs = []
+    for level in forc_levels:
+        h_ri = model.field_on_descending(level * b_m, h_m_oe)
+        h_r = h_ri + d_m * level * b_m
+        down = np.linspace(h_tip_e, h_r, samples)
+        up = np.linspace(h_r, h_tip_e, samples)[1:]
+        path = np.concatenate([down, up])
+        b, _ = model.rod_trace(path, d_m=d_m, h_m=h_m_oe, ascending=False)
+        b[: samples - 1] = np.nan
+        forcs.append(joint.Measurement(path, b, -1.0, f"FORC from B = {level:+.2f} B_tip"))
+    groups["FORCs across the range"] = forcs
+
+    minors = []
+    for level in minor_levels:
+        h_ai = model.field_on_ascending(level * b_m, h_m_oe)
+        h_a = h_ai + d_m * level * b_m
+        up = np.linspace(-h_tip_e, h_a, samples)
+        down = np.linspace(h_a, -h_tip_e, samples)[1:]
+        path = np.concatenate([up, down])
+        b, _ = model.rod_trace(path, d_m=d_m, h_m=h_m_oe, ascending=True)
+        b[: samples - 1] = np.nan
+        minors.append(joint.Measurement(path, b, 1.0, f"descending from B = {level:+.2f} B_tip"))
+    groups["descending minor branches"] = minors
+
+    rng = np.random.default_rng(seed)
+    randoms = []
+    for k in range(n_random):
+        path = random_history(rng, h_tip_e, random_samples)
+        rising = path[1] > path[0]
+        b, _ = model.rod_trace(path, d_m=d_m, h_m=h_m_oe, ascending=bool(rising))
+        randoms.append(joint.Measurement(path, b, 1.0 if rising else -1.0, f"random history {k}"))
+    groups["random histories"] = randoms
+    return groups
