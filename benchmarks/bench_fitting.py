@@ -5,7 +5,8 @@
 Prints: the wall time of the report's pipeline (read, build_table, stretch), of the joint fit
 (L-BFGS from the pipeline's table, compile included), of making the held-out histories from the
 Preisach rod response, and the side-by-side traced errors on training and held-out groups
-(fitting.validation). Float64, CPU unless JAX finds an accelerator.
+(fitting.validation), for the joint table as fitted and with its interpolated (even) curves
+rebuilt from the fitted odd ones (ge1964.reinterpolate). Float64, CPU unless JAX finds an accelerator.
 """
 
 from __future__ import annotations
@@ -61,6 +62,11 @@ def main() -> None:
     report = joint.compare(table, fitted, {"training": train, **groups}, train=("training",),
                            note=f"B_tip = {b_tip:.0f} G; shipped held-out branch: {shipped.name}")
     print(report)
+    mended = ge1964.reinterpolate(fitted)
+    print("\nthe joint fit's table with its interpolated curves rebuilt from the fitted neighbours "
+          "(ge1964.reinterpolate):")
+    print(joint.compare(table, mended, {"training": train, **groups}, train=("training",),
+                        labels=("pipeline", "joint+reint")))
     for ms in groups.values():
         a, b = joint.traced_errors(table, ms), joint.traced_errors(fitted, ms)
         for m, x, y in zip(ms, a, b, strict=True):

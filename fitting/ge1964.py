@@ -83,6 +83,7 @@ __all__ = [
     "stretch_factors",
     "stretch",
     "build_table",
+    "reinterpolate",
     "residual_report",
     "provenance_text",
     "save",
@@ -475,6 +476,66 @@ def _box_average(neighbours, b_begin, x_end, b_tip, samples):
     return x, b_begin + (b_tip - b_begin) * shape
 
 
+def _with_even_rows(odd_rows, odd_ends, top, rise, *, h_tip, b_tip, degree, samples, solver,
+                    monotone, floor):
+    """Rows 1..K of the table: the measured (odd) rows with the interpolated curves 2, 4, ...
+    between them and the top row (module docstring: curves 2, 4, 6, 8 and 10)."""
+
+    def reach(x_need):
+        return min(1.1 * x_need, 2.0 * h_tip)
+
+    def even_curve(i):
+        # between measured curves i-1 and i (i = len(odd_rows): between the last one and the top)
+        upper_a0 = odd_rows[i][0] if i < len(odd_rows) else top[0]
+        b_begin = 0.5 * (odd_rows[i - 1][0] + upper_a0)
+        # beginning on the descending branch B_down(H) = -B_1(H_tip - H); natural end
+        # X_e = H_tip - H_begin is where curve 1 reaches -b_begin
+        x_end = _first_crossing(odd_rows[0], -b_begin, 2.0 * h_tip)
+        x_need = odd_ends[i - 1]
+        neighbours = [(odd_rows[j], odd_ends[j]) for j in (i - 1, i) if j < len(odd_rows)]
+        x, y = _box_average(neighbours, b_begin, x_end, b_tip, samples)
+        x, y = _extended(x, y, x_end, x_need, b_tip, rise)
+        return fit_translated(x, y, degree, end=(x_end, b_tip), solver=solver,
+                              monotone=monotone, monotone_to=reach(x_need),
+                              min_slope=floor).coefficients
+
+    rows = [odd_rows[0]]
+    for i in range(1, len(odd_rows)):
+        rows.append(even_curve(i))
+        rows.append(odd_rows[i])
+    rows.append(even_curve(len(odd_rows)))  # curve 10, between 9 and 11
+    rows.append(top)
+    return rows
+
+
+def reinterpolate(table: ReferenceCurves, *, samples: int = 400, monotone: bool = True) -> ReferenceCurves:
+    """Rebuild the interpolated curves 2, 4, ..., K-1 of a table from its curves 1, 3, ..., K-2
+    and its top curve, as :func:`build_table` makes them (module docstring), with each measured
+    curve's natural end taken from the table itself (where curve 1 reaches -a0, as the tracer's
+    descending branch B_down(H) = -B_1(H_tip - H) has it) and the tip continuation from curve 1's
+    own polynomial. For a table whose odd curves were refitted (e.g. by
+    :func:`fitting.joint.joint_fit`, whose training data never touch the interpolated curves),
+    this keeps the interpolated curves consistent with their neighbours.
+
+    Args:
+        table: an odd number K >= 5 of curves in Oe and G, built like :func:`build_table`'s.
+        samples, monotone: as in :func:`build_table`.
+    """
+    c = np.asarray(table.coefficients, dtype=np.float64)
+    k, d1 = c.shape
+    if k < 5 or k % 2 == 0:
+        raise ValueError(f"reinterpolate needs an odd number of at least 5 curves, got {k}")
+    h_tip, b_tip = float(table.h_tip), float(table.b_tip)
+    odd_rows = [c[i] for i in range(0, k - 1, 2)]
+    odd_ends = [2.0 * h_tip] + [_first_crossing(c[0], -row[0], 2.0 * h_tip) for row in odd_rows[1:]]
+    x1 = np.linspace(0.0, 2.0 * h_tip, 401)
+    rise = _tip_continuation(x1, _poly(c[0], x1), 2.0 * h_tip)
+    floor = 1e-3 * b_tip / (2.0 * h_tip) if monotone else 0.0
+    rows = _with_even_rows(odd_rows, odd_ends, c[-1], rise, h_tip=h_tip, b_tip=b_tip, degree=d1 - 1,
+                           samples=samples, solver="qr", monotone=monotone, floor=floor)
+    return ReferenceCurves.create(np.asarray(rows), h_tip, b_tip, source="ge1964.reinterpolate")
+
+
 def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7, h_tip_oe: float,
                 b_tip_g: float, d_m: float | None = None, samples: int = 400,
                 top_margin: float = 1e-3, solver: str = "qr", monotone: bool = True) -> ReferenceCurves:
@@ -549,27 +610,8 @@ def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7,
     if not odd_rows[-1][0] < top[0]:
         raise ValueError("the highest ascending curve begins at or above B_tip")
 
-    def even_curve(i):
-        # between measured curves i-1 and i (i = len(odd_rows): between the last one and the top)
-        upper_a0 = odd_rows[i][0] if i < len(odd_rows) else top[0]
-        b_begin = 0.5 * (odd_rows[i - 1][0] + upper_a0)
-        # beginning on the descending branch B_down(H) = -B_1(H_tip - H); natural end
-        # X_e = H_tip - H_begin is where curve 1 reaches -b_begin
-        x_end = _first_crossing(fit1.coefficients, -b_begin, 2.0 * h_tip)
-        x_need = odd_ends[i - 1]
-        neighbours = [(odd_rows[j], odd_ends[j]) for j in (i - 1, i) if j < len(odd_rows)]
-        x, y = _box_average(neighbours, b_begin, x_end, b_tip, samples)
-        x, y = _extended(x, y, x_end, x_need, b_tip, rise)
-        return fit_translated(x, y, degree, end=(x_end, b_tip), solver=solver,
-                              monotone=monotone, monotone_to=reach(x_need),
-                              min_slope=floor).coefficients
-
-    rows = [odd_rows[0]]
-    for i in range(1, len(odd_rows)):
-        rows.append(even_curve(i))
-        rows.append(odd_rows[i])
-    rows.append(even_curve(len(odd_rows)))  # curve 10, between 9 and 11
-    rows.append(top)
+    rows = _with_even_rows(odd_rows, odd_ends, top, rise, h_tip=h_tip, b_tip=b_tip, degree=degree,
+                           samples=samples, solver=solver, monotone=monotone, floor=floor)
     return ReferenceCurves.create(np.asarray(rows), h_tip, b_tip, source="ge1964.build_table")
 
 

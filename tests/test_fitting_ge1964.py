@@ -305,3 +305,27 @@ def test_monotone_pipeline_on_the_surrogate_removes_the_dips():
     assert r_mono.max_error < 1.2 * r_plain.max_error and r_mono.max_error < 0.02 * float(major.b_g[-1])
     with pytest.raises(ValueError, match="solver='qr'"):
         ge1964.build_table(major, ascending, solver="normal", **kw)
+
+
+def test_reinterpolate_rebuilds_the_even_curves_from_their_neighbours(fitted):
+    """ge1964.reinterpolate keeps curves 1, 3, ..., 9 and the top, and rebuilds 2, 4, ..., 10 as
+    build_table does, with natural ends from the table's own curve 1. On the analytic ring data
+    (curve 1 within 38 G) it reproduces the pipeline's interpolated curves within 2 % of B_tip (the
+    tip continuation now comes from curve 1's polynomial, not its data); a table whose
+    even curves were spoiled gets them back."""
+    table, _, _ = fitted
+    again = ge1964.reinterpolate(table)
+    c, r = np.asarray(table.coefficients), np.asarray(again.coefficients)
+    np.testing.assert_array_equal(c[0::2], r[0::2])
+    x = np.linspace(0.0, 2 * H_TIP, 200)
+    for k in range(1, 10, 2):
+        ends = np.asarray(hystjax.curves.curve_end_abscissae(table))
+        xs = x[x <= ends[k - 1]]
+        diff = np.polynomial.polynomial.polyval(xs, c[k]) - np.polynomial.polynomial.polyval(xs, r[k])
+        assert np.max(np.abs(diff)) < 0.02 * B_TIP, k  # measured 139 G on curve 2 (1.5 %)
+    spoiled = c.copy()
+    spoiled[1::2, 1:] *= 1.3
+    mended = ge1964.reinterpolate(hystjax.ReferenceCurves.create(spoiled, H_TIP, B_TIP))
+    np.testing.assert_allclose(np.asarray(mended.coefficients), r, rtol=1e-9, atol=1e-6)
+    with pytest.raises(ValueError, match="odd number"):
+        ge1964.reinterpolate(hystjax.ReferenceCurves.create(c[:-1], H_TIP, B_TIP))
