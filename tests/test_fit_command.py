@@ -72,7 +72,7 @@ def test_fit_command_stretch_auto_reproduces_the_report_factors(tmp_path, capsys
 @pytest.mark.parametrize(
     "extra,word",
     [
-        (["--format", "rig"], "major loop"),
+        (["--format", "rig"], "--rx-ohm"),
         (["--format", "wpd"], "--h-unit"),
         (["--stretch", "banana"], "--stretch"),
         (["--stretch", "auto"], "8 kG"),

@@ -1,0 +1,123 @@
+"""fitting.rig and `hystjax fit --format rig`: a table from measured major loops only.
+
+A synthetic round trip against a known Preisach rod (always runs), then the USST-RADSAT rig's
+1 Hz recordings from ../shared (skipped when it is absent): fitted on the six 3.92 Oe runs, the
+table predicts the four 3.31 Oe runs."""
+
+import numpy as np
+import pytest
+from conftest import shared_path
+
+from fitting import readers, rig, surrogate
+from hystjax import cli
+
+#: a sheared, nearly linear rod loop like the rig's (B range ~12 kG over +-3.9 Oe)
+TRUE = surrogate.PreisachParams(w_irr_g=1500.0, hc_median_oe=0.2, sigma_ln=0.8, sigma_u_oe=0.6,
+                                mu_i=1400.0, b_s_g=12000.0)
+
+
+def _loop(model, amp, n=200, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    phase = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    h = -amp * np.cos(phase)  # starts at the negative peak, like a folded rig cycle
+    i_max = n // 2
+    b = np.empty(n)
+    b[: i_max + 1] = model.major_ascending(h[: i_max + 1], amp)
+    b[i_max + 1:] = model.major_descending(h[i_max + 1:], amp)
+    b = b + noise * rng.standard_normal(n)
+    return readers.RigLoop(source=f"synthetic {amp} Oe", h_oe=h, b_g=b, i_max=i_max, frequency_hz=1.0,
+                           n_cycles=1, pickup_sign=1, air_flux=0.0, drift_g_per_s=0.0, closure=0.0)
+
+
+def test_round_trip_predicts_a_smaller_loop_of_the_known_rod():
+    """Fitted on a noisy 3.9 Oe loop of a known rod, the model's parameters come back, and the
+    table's traced steady loops at other amplitudes follow the true ones within 2 % of the B
+    swing. Their *areas* (the energy per cycle) are far less certain: this loop is thin (its
+    B gap is ~1 % of its swing), so a 1 % error in B is a large error in area. Measured traced /
+    true area at 1.0, 2.0, 2.5, 3.0, 3.3, 3.6, 3.9 Oe: 0.96, 0.94, 1.41, 0.88, 0.48, 0.83, 1.01;
+    the 3.3 Oe loop turns at 0.90 B_tip, between curves 3 and 4, where the degree-7 table is
+    least accurate for loops that end at an earlier reversal."""
+    model = surrogate.PreisachModel(TRUE)
+    fitted_on = _loop(model, 3.9, noise=20.0)
+    table, fit = rig.rig_table(fitted_on)
+    assert fit.rms_g < 25.0  # the noise level: the model family contains the truth
+    assert fit.params.hc_median_oe == pytest.approx(TRUE.hc_median_oe, rel=0.05)
+    assert fit.params.w_irr_g == pytest.approx(TRUE.w_irr_g, rel=0.05)
+    ratios = []
+    for amp in (1.0, 2.0, 3.0, 3.3, 3.6):
+        pred = rig.predict_loop(table, _loop(model, amp))
+        assert pred.rms_g < 0.02 * pred.b_range_g, amp
+        ratios.append(pred.area_ratio)
+    assert all(0.4 < r < 1.5 for r in ratios)
+    assert sum(abs(r - 1.0) < 0.15 for r in ratios) >= 3
+    with pytest.raises(ValueError, match="exceeds the table's tip"):
+        rig.predict_loop(table, _loop(model, 4.5))
+
+
+def _rig_loops(numbers):
+    folder = shared_path("data", "usst-rod-loops", "data-2021-11-29")
+    return [readers.read_rig_csv(folder / f"scope_{n}.csv") for n in numbers]
+
+
+def test_rig_table_predicts_the_other_amplitude_within_the_run_to_run_scatter():
+    """Measured (this test's numbers): B RMS error 113-187 G of a 10.5 kG swing (<= 1.8 %); the
+    traced 3.31 Oe loop area 1734 G Oe against the four runs' 1411 +- 690 G Oe (mean, std) --
+    the recordings at one amplitude scatter by +-50 % in area, so the table cannot be judged
+    more finely than that."""
+    fitted_on = _rig_loops(range(153, 159))
+    others = _rig_loops(range(149, 153))
+    table, _ = rig.rig_table(fitted_on)
+    preds = [rig.predict_loop(table, loop) for loop in others]
+    for pred in preds:
+        assert pred.rms_g < 0.025 * pred.b_range_g
+    areas = np.array([loop.area_g_oe for loop in others])
+    traced_area = np.mean([p.area_ratio * a for p, a in zip(preds, areas, strict=True)])
+    assert abs(traced_area - areas.mean()) < areas.std()
+    # and the loops it was fitted to: the mean area is reproduced
+    fit_areas = np.array([loop.area_g_oe for loop in fitted_on])
+    traced = np.mean([rig.predict_loop(table, loop).area_ratio * a for loop, a in zip(fitted_on, fit_areas, strict=True)])
+    assert traced == pytest.approx(fit_areas.mean(), rel=0.15)
+
+
+def test_fit_command_rig_format(tmp_path, capsys):
+    folder = shared_path("data", "usst-rod-loops", "data-2021-11-29")
+    out = tmp_path / "rig.json"
+    rc = cli.main(["fit", "--format", "rig", str(folder / "scope_153.csv"), str(folder / "scope_154.csv"),
+                   "--out", str(out), "--plot", str(tmp_path / "rig.png")])
+    assert rc == 0 and out.exists() and (tmp_path / "rig.png").stat().st_size > 10_000
+    import hystjax
+    from hystjax.curves import read_curves_file
+
+    loaded = read_curves_file(out)
+    table = loaded.curves
+    assert table.num_curves == 11 and float(table.h_tip) == pytest.approx(3.92, abs=0.03)
+    assert hystjax.check_curves(table) == []
+    assert "rig recording(s)" in loaded.provenance and "Preisach" in loaded.provenance
+    printed = capsys.readouterr().out
+    assert "scope_153.csv" in printed and "area traced/measured" in printed
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--demag", "1e-5"], "--demag does not apply"),
+    (["--stretch", "auto"], "--stretch does not apply"),
+    (["--rx-ohm", "-3"], "--rx-ohm"),
+])
+def test_fit_command_rig_refuses_options_that_do_not_apply(tmp_path, capsys, extra, message):
+    rc = cli.main(["fit", "--format", "rig", str(tmp_path / "scope_1.csv"), "--out", str(tmp_path / "t.json"), *extra])
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_fit_command_rig_missing_file_and_unknown_folder(tmp_path, capsys):
+    rc = cli.main(["fit", "--format", "rig", str(tmp_path / "scope_1.csv"), "--out", str(tmp_path / "t.json")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "scope_1.csv" in err and "--rx-ohm" in err and len(err.strip().splitlines()) == 1
+    rc = cli.main(["fit", "--format", "rig", str(tmp_path / "scope_1.csv"), "--rx-ohm", "100",
+                   "--out", str(tmp_path / "t.json")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "scope_1.csv" in err and "cannot read" in err and len(err.strip().splitlines()) == 1
+    bad = tmp_path / "scope_2.csv"
+    bad.write_text("x,y,z\n1,2,3\n")
+    rc = cli.main(["fit", "--format", "rig", str(bad), "--rx-ohm", "100", "--out", str(tmp_path / "t.json")])
+    err = capsys.readouterr().err
+    assert rc == 2 and str(bad) in err and not (tmp_path / "t.json").exists()
