@@ -87,6 +87,11 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="stretch the table by eq. 6 along the report's magnetization parabola "
                    "(Table 4-1): auto = the report's F = 1.15; a number = that F. Only for data "
                    "whose major loop is the report's 8 kG, 0.405 Oe loop")
+    f.add_argument("--magnetization-curve", metavar="H:B,H:B,H:B[,...]",
+                   help="for --stretch with another material: loop tips (H_e in Oe : B in kG) of "
+                   "its magnetization curve, at least three, ordered by B; the parabola of eq. 3 "
+                   "goes through the last three (default: the report's Table 4-1, printed "
+                   "parabola)")
     f.add_argument("--degree", type=int, default=7, help="polynomial degree (default 7)")
     f.add_argument("--joint", action="store_true",
                    help="then refine all coefficients jointly with optax through the tracing "
@@ -357,6 +362,21 @@ def _fit(args) -> int:
             return fail(f"--stretch {args.stretch!r}: expected none, auto or a positive number")
         if not (math.isfinite(flux) and flux > 0):
             return fail(f"--stretch {args.stretch!r}: the flux factor must be positive")
+    parabola = ge1964.PRINTED_PARABOLA
+    if args.magnetization_curve is not None:
+        if args.stretch == "none":
+            return fail("--magnetization-curve is used only with --stretch auto or a flux factor")
+        try:
+            tips = [tuple(float(x) for x in item.split(":")) for item in args.magnetization_curve.split(",")]
+        except ValueError:
+            tips = []
+        if len(tips) < 3 or any(len(t) != 2 or not all(math.isfinite(v) and v > 0 for v in t) for t in tips):
+            return fail(f"--magnetization-curve {args.magnetization_curve!r}: expected at least three "
+                        "positive H:B pairs (H_e in Oe, B in kG), e.g. 0.14:4,0.202:6,0.405:8")
+        if any(b1 >= b2 or h1 >= h2 for (h1, b1), (h2, b2) in zip(tips, tips[1:])):
+            return fail(f"--magnetization-curve {args.magnetization_curve!r}: H and B must both "
+                        "increase from pair to pair")
+        parabola = ge1964.magnetization_parabola(tips)
     out = Path(args.out)
     if not out.resolve().parent.is_dir() or out.is_dir():
         return fail(f"--out {out}: not a file in an existing folder")
@@ -403,12 +423,16 @@ def _fit(args) -> int:
     stretch = None
     if args.stretch != "none":
         he_tip = float(table.h_tip)
-        if abs(float(table.b_tip) - 8000.0) > 400.0 or abs(he_tip - 0.405) > 0.04:
-            return fail(f"--stretch {args.stretch}: the report's magnetization parabola (Table 4-1) "
-                        f"applies to its 8 kG, 0.405 Oe loop; this major loop ends at "
-                        f"{float(table.b_tip):.0f} G, {he_tip:.4g} Oe")
+        b_tip_kg = float(table.b_tip) / 1e3
+        on_curve = float(ge1964.parabola_field(b_tip_kg, parabola))
+        if abs(on_curve - he_tip) > 0.1 * he_tip:
+            source = ("the report's magnetization parabola (Table 4-1, its 8 kG, 0.405 Oe loop)"
+                      if args.magnetization_curve is None else "the --magnetization-curve parabola")
+            return fail(f"--stretch {args.stretch}: this major loop's tip ({b_tip_kg * 1e3:.0f} G, "
+                        f"{he_tip:.4g} Oe) is not on {source}, which gives {on_curve:.4g} Oe at "
+                        f"{b_tip_kg * 1e3:.0f} G; give the material's own --magnetization-curve")
         flux = 1.15 if args.stretch == "auto" else float(args.stretch)
-        stretch = ge1964.stretch_factors(flux, b_tip_kg=float(table.b_tip) / 1e3, h_tip_oe=he_tip)
+        stretch = ge1964.stretch_factors(flux, b_tip_kg=b_tip_kg, h_tip_oe=he_tip, parabola=parabola)
         table = ge1964.stretch(table, stretch.flux_factor, stretch.c)
     inputs = f"{args.format} file(s) {', '.join(str(p) for p in args.inputs)}"
     ge1964.save(out, table, inputs=inputs, degree=args.degree, d_m=args.demag, stretch=stretch,

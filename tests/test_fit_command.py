@@ -114,3 +114,36 @@ def test_fit_command_joint_refines_the_traced_error(tmp_path, capsys):
     doc = hystjax.read_curves_file(out)
     assert "joint fit" in doc.provenance
     assert hystjax.check_curves(doc.curves) == []
+
+
+def test_fit_command_stretch_with_another_materials_magnetization_curve(tmp_path, capsys):
+    """--magnetization-curve: the analytic loop (tip 0.5924 Oe, 9.2 kG) as a material of its own,
+    with tips (0.3, 7), (0.45, 8.4), (0.5924, 9.2) (Oe, kG): F = 1.1 takes the tip to 10.12 kG at
+    the parabola's field there, exactly as eqs. 3-6 say."""
+    data = write_long(tmp_path / "ring.csv", ring_data())
+    tips = "0.2:5,0.3:7,0.45:8.4,0.5924:9.2"
+    out = tmp_path / "s.json"
+    rc = main(["fit", str(data), "--out", str(out), "--demag", "1.5e-5", "--stretch", "1.1",
+               "--magnetization-curve", tips])
+    assert rc == 0, capsys.readouterr().err
+    parabola = ge1964.magnetization_parabola([(0.3, 7.0), (0.45, 8.4), (0.5924, 9.2)])
+    h_new = float(ge1964.parabola_field(1.1 * 9.2, parabola))
+    curves = hystjax.load_curves(out)
+    assert float(curves.b_tip) == pytest.approx(1.1 * B_TIP, rel=1e-9)
+    assert float(curves.h_tip) == pytest.approx(h_new, rel=1e-9)
+    # a magnetization curve that does not pass near the loop's own tip is refused
+    assert main(["fit", str(data), "--out", str(out), "--demag", "1.5e-5", "--stretch", "1.1",
+                 "--magnetization-curve", "0.1:5,0.15:7,0.2:9.2"]) == 2
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]  # after the cleaning report
+    assert last.startswith("hystjax: error:") and "not on the --magnetization-curve parabola" in last
+
+
+@pytest.mark.parametrize("value, word", [("0.2:5,0.3:7", "at least three"), ("0.2:5,0.1:7,0.3:8", "increase"),
+                                         ("a:b,c:d,e:f", "H:B pairs")])
+def test_fit_command_bad_magnetization_curve(tmp_path, capsys, value, word):
+    data = write_long(tmp_path / "ring.csv", ring_data())
+    rc = main(["fit", str(data), "--out", str(tmp_path / "c.json"), "--stretch", "auto",
+               "--magnetization-curve", value])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and word in err[0] and "--magnetization-curve" in err[0]
