@@ -67,6 +67,10 @@ def main() -> None:
           "(ge1964.reinterpolate):")
     print(joint.compare(table, mended, {"training": train, **groups}, train=("training",),
                         labels=("pipeline", "joint+reint")))
+    print("\nsteady symmetric loops (energy per cycle, the damping), pipeline table vs the Preisach rod:")
+    for la in validation.steady_loop_areas(table, surrogate.PreisachModel(), h_m_oe=h_i, d_m=d_m):
+        print(f"  amplitude {la.amplitude_oe:.3f} Oe: true {la.true_g_oe:7.1f} G Oe, traced "
+              f"{la.traced_g_oe:7.1f} G Oe, ratio {la.ratio:.3f}, max B error {la.max_error_g:.0f} G")
     for ms in groups.values():
         a, b = joint.traced_errors(table, ms), joint.traced_errors(fitted, ms)
         for m, x, y in zip(ms, a, b, strict=True):

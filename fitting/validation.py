@@ -19,7 +19,12 @@ Units: H in Oe (the rod's applied field H_e unless named ``_i``), B in G.
 
 from __future__ import annotations
 
+import dataclasses
+
+import jax.numpy as jnp
 import numpy as np
+
+import hystjax
 
 from . import ge1964, joint
 from .surrogate import PreisachModel
@@ -27,8 +32,10 @@ from .surrogate import PreisachModel
 __all__ = [
     "FORC_LEVELS",
     "MINOR_LEVELS",
+    "LoopArea",
     "holdout_groups",
     "random_history",
+    "steady_loop_areas",
     "training_measurements",
 ]
 
@@ -126,3 +133,52 @@ def holdout_groups(model: PreisachModel, *, h_m_oe: float, d_m: float = ge1964.D
         randoms.append(joint.Measurement(path, b, 1.0 if rising else -1.0, f"random history {k}"))
     groups["random histories"] = randoms
     return groups
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopArea:
+    """The steady symmetric loop at one field amplitude: the energy per cycle, the quantity the
+    damping depends on (section 3.2 of the report: torque x angle per cycle = V/(4 pi) * area).
+
+    Attributes:
+        amplitude_oe: the applied-field amplitude, Oe.
+        true_g_oe: the loop integral of H dB of the known model's rod, G Oe.
+        traced_g_oe: the same for the table's traced loop, G Oe.
+        max_error_g: max |B_traced - B_true| over the cycle, G.
+    """
+
+    amplitude_oe: float
+    true_g_oe: float
+    traced_g_oe: float
+    max_error_g: float
+
+    @property
+    def ratio(self) -> float:
+        """traced / true area."""
+        return self.traced_g_oe / self.true_g_oe
+
+
+def _area(h, b):
+    h, b = np.r_[h, h[0]], np.r_[b, b[0]]
+    return float(np.sum(0.5 * (h[1:] + h[:-1]) * np.diff(b)))
+
+
+def steady_loop_areas(table, model: PreisachModel, *, h_m_oe: float, d_m: float = ge1964.D_M_REPORT,
+                      fractions=(0.1, 0.2, 0.3, 0.5, 0.7, 0.85, 0.95, 1.0), samples: int = 240,
+                      cycles: int = 3) -> list[LoopArea]:
+    """Cycle the applied field H_e = -A cos(phase) at amplitudes A = fraction x H_tip (the
+    table's tip) for ``cycles`` cycles, starting on the major loop at -A, through the table and
+    through the known model's rod (:meth:`PreisachModel.rod_trace`, internal tip ``h_m_oe``,
+    ``d_m`` Oe/G), and compare the last cycles' areas."""
+    out = []
+    h_tip = float(table.h_tip)
+    phase = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
+    for frac in fractions:
+        cycle = -frac * h_tip * np.cos(phase)
+        path = np.tile(cycle, cycles)
+        truth, _ = model.rod_trace(path, d_m=d_m, h_m=h_m_oe)
+        traced = np.asarray(hystjax.trace(table, jnp.asarray(path), initial_increment=1.0).b)
+        t, m = truth[-samples:], traced[-samples:]
+        out.append(LoopArea(amplitude_oe=float(frac * h_tip), true_g_oe=_area(cycle, t),
+                            traced_g_oe=_area(cycle, m), max_error_g=float(np.max(np.abs(m - t)))))
+    return out
