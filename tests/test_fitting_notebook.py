@@ -60,5 +60,10 @@ def test_notebook_fits_stretches_and_validates(tmp_path, monkeypatch):
     if SHARED_RIG.is_dir():
         assert "rig_loop.png" in s["charts"]
         assert s["rig"]["coercivity_oe"] > 0 and s["rig"]["remanence_g"] > 0
+        # the other amplitude, predicted: B within 2.5 % of its swing, the loop area within the
+        # recordings' own scatter (measured 1734 against 1411 +- 690 G Oe)
+        assert s["rig"]["rms_fraction"] < 0.025
+        mean, std = s["rig"]["area_measured"]
+        assert abs(s["rig"]["area_traced"] - mean) < std
     else:
         assert s["rig"] is None
