@@ -109,6 +109,10 @@ def _build_parser() -> argparse.ArgumentParser:
         "out of order, and a curve 1 that misses the tip.",
     )
     c.add_argument("curves", metavar="CURVES.json")
+
+    from .cli_sweep import add_parser as add_sweep_parser
+
+    add_sweep_parser(sub)
     return parser
 
 
@@ -137,6 +141,10 @@ def main(argv: list[str] | None = None) -> int:
             return _simulate(args)
         if args.command == "fit":
             return _fit(args)
+        if args.command == "sweep":
+            from .cli_sweep import run as run_sweep
+
+            return run_sweep(args)
     except (CurvesFileError, FieldFileError, LoopFileError) as exc:
         print(f"hystjax: error: {exc}", file=sys.stderr)
         return 2

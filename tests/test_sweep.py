@@ -1,0 +1,496 @@
+"""Monte-Carlo sweeps (hystjax.sweep, ``hystjax sweep``): the same numbers whatever the chunk size,
+device count or resume; draws per member from the seed; a uniform SO(3) sampler; the settling
+test on series with known answers; physics of single releases; files and one-line errors.
+
+Every sweep here is nwl for 3 orbits with a 60 s step and 16-entry stacks, so that the compiled
+member program (one per padded batch shape) is shared between tests."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+import traceback
+
+import jax
+import numpy as np
+import pytest
+from scipy import stats
+
+from hystjax import attitude, cli, sweep
+
+SMALL = {"orbits": 3, "dt_s": 60.0, "steps_per_save": 5, "capacity": 16}
+CLI_SMALL = [
+    "--orbits",
+    "3",
+    "--dt",
+    "60",
+    "--steps-per-save",
+    "5",
+    "--capacity",
+    "16",
+    "--no-progress",
+    "--cpu-devices",
+    "1",
+]  # the pytest process keeps its one device
+VARY = {"attitude": "so3", "rates_deg_s": "normal(0, 0.02)", "rod_moment_scale": "uniform(0.5, 2)"}
+RTOL = 1e-10
+
+
+def spec(**kw):
+    return sweep.SweepSpec("nwl", **{"n": 6, "seed": 3, "chunk": 6, "vary": VARY, **SMALL, **kw})
+
+
+def assert_same(a: dict, b: dict, rtol=RTOL, exact=False):
+    assert set(a) == set(b)
+    for k, value in a.items():
+        x, y = np.asarray(value), np.asarray(b[k])
+        assert x.shape == y.shape, k
+        if exact or x.dtype.kind in "biu":
+            np.testing.assert_array_equal(x, y, err_msg=k)
+        else:
+            np.testing.assert_allclose(x, y, rtol=rtol, atol=0, err_msg=k)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """The 6 members in one chunk, in memory, on this process's device(s)."""
+    return sweep.run_sweep(spec(), progress=False)
+
+
+# ------------------------------------------------------------------------------------------------
+# the --vary grammar
+
+
+def test_distribution_grammar_parses_and_prints_canonically():
+    cases = {
+        ("rates_deg_s", "0.5"): sweep.Dist("const", (0.5,)),
+        ("rates_deg_s", "const(-1)"): sweep.Dist("const", (-1.0,)),
+        ("rates_deg_s", " normal( 0 , 2e-2 ) "): sweep.Dist("normal", (0.0, 0.02)),
+        ("rod_moment_scale", "uniform(0.5,2)"): sweep.Dist("uniform", (0.5, 2.0)),
+        ("inertia_yy_scale", "lognormal(0, 0.1)"): sweep.Dist("lognormal", (0.0, 0.1)),
+        ("inertia_zz_scale", "loguniform(0.5, 2)"): sweep.Dist("loguniform", (0.5, 2.0)),
+        ("attitude", "so3"): sweep.AttitudeDist("so3"),
+        ("attitude", "vertical(30)"): sweep.AttitudeDist("vertical", 30.0),
+    }
+    for (field, text), want in cases.items():
+        got = sweep.parse_dist(field, text)
+        assert got == want
+        assert sweep.parse_dist(field, str(got)) == got  # the manifest's canonical text parses back
+    vary = sweep.parse_vary(["pitch_deg=uniform(-5,5)"])
+    assert vary["attitude"] == sweep.AttitudeDist("rpy")  # rpy angles imply attitude=rpy
+
+
+@pytest.mark.parametrize(
+    "items, words",
+    [
+        (["bogus=1"], ["bogus", "unknown field"]),
+        (["rates_deg_s=gauss(0,1)"], ["rates_deg_s", "gauss(0,1)"]),
+        (["rates_deg_s=normal(0)"], ["normal(0)", "2 number"]),
+        (["rates_deg_s=normal(0,-1)"], ["sigma", "-1"]),
+        (["rates_deg_s=uniform(2,1)"], ["a <= b"]),
+        (["rates_deg_s=uniform(0,x)"], ["'x'", "not a number"]),
+        (["rates_deg_s=nan"], ["nan", "finite"]),
+        (["inertia_xx_scale=0"], ["inertia_xx_scale", "positive"]),
+        (["inertia_xx_scale=normal(1,0.5)"], ["inertia_xx_scale", "positive"]),
+        (["rod_moment_scale=uniform(-1,1)"], ["rod_moment_scale", "non-negative"]),
+        (["epoch_offset_days=loguniform(0,1)"], ["loguniform", "0 < a"]),
+        (["attitude=vertical(200)"], ["vertical(200)", "(0, 180]"]),
+        (["attitude=uniform"], ["attitude=uniform", "so3"]),
+        (["attitude=so3", "roll_deg=5"], ["roll_deg", "attitude=rpy"]),
+        (["rates_deg_s=1", "rates_deg_s=2"], ["rates_deg_s", "twice"]),
+        (["rates_deg_s"], ["FIELD=DIST"]),
+    ],
+)
+def test_bad_vary_specs_give_one_line_errors_naming_field_and_value(items, words):
+    with pytest.raises(ValueError) as info:
+        sweep.parse_vary(items)
+    message = str(info.value)
+    assert "\n" not in message
+    for w in words:
+        assert w in message, (w, message)
+
+
+# ------------------------------------------------------------------------------------------------
+# draws
+
+
+def test_draws_depend_only_on_seed_member_and_field():
+    s = spec(n=600, vary={**VARY, "epoch_offset_days": "uniform(0, 365)"})
+    whole = sweep.draw(s, np.arange(600))
+    part = sweep.draw(s, np.arange(250, 300))  # straddles a DRAW_BLOCK boundary
+    for f in dataclasses.fields(sweep.Draws):
+        np.testing.assert_array_equal(getattr(part, f.name), getattr(whole, f.name)[250:300])
+    again = sweep.draw(spec(n=600, vary={**VARY, "epoch_offset_days": "uniform(0, 365)"}), [7])
+    np.testing.assert_array_equal(again.q_bo[0], whole.q_bo[7])
+    other_seed = sweep.draw(spec(n=600, seed=4, vary=s.vary), np.arange(600))
+    assert not np.any(np.all(other_seed.q_bo == whole.q_bo, axis=1))
+    # varying one more field leaves the others' draws alone
+    fewer = sweep.draw(spec(n=600), np.arange(600))
+    np.testing.assert_array_equal(fewer.q_bo, whole.q_bo)
+    np.testing.assert_array_equal(fewer.rates_deg_s, whole.rates_deg_s)
+    assert np.all(fewer.epoch_offset_days == 0) and np.ptp(whole.epoch_offset_days) > 300
+    # the distributions themselves
+    assert 0.5 <= whole.rod_moment_scale.min() and whole.rod_moment_scale.max() <= 2.0
+    assert abs(np.std(whole.rates_deg_s) - 0.02) < 0.002 and abs(np.mean(whole.rates_deg_s)) < 0.002
+    np.testing.assert_allclose(np.linalg.norm(whole.q_bo, axis=1), 1.0, rtol=1e-14)
+    np.testing.assert_array_equal(whole.inertia_scale, 1.0)
+    np.testing.assert_array_equal(whole.residual_moment_A_m2, 0.0)  # nwl's
+
+
+def _quaternion_component_cdf(x):
+    """CDF of one component of a point uniform on the 3-sphere: density (2/pi) sqrt(1 - x^2)."""
+    x = np.clip(x, -1, 1)
+    return 0.5 + (x * np.sqrt(1 - x**2) + np.arcsin(x)) / np.pi
+
+
+def _rotation_angle(q):
+    return 2 * np.arccos(np.clip(np.abs(q[:, 0]), 0, 1))  # rad, in [0, pi]
+
+
+def _haar_tests(q):
+    """p-values of KS tests that rotations q (n, 4) are Haar-distributed: each quaternion
+    component (sign-fixed), the rotation angle (density (1 - cos w) / pi), the boom direction
+    (cos of its angle to the zenith uniform on [-1, 1])."""
+    q = (
+        q
+        * np.where(q[:, :1] < 0, -1.0, 1.0)
+        * np.where(np.random.default_rng(0).random((len(q), 1)) < 0.5, -1, 1)
+    )
+    p = [stats.kstest(q[:, i], _quaternion_component_cdf).pvalue for i in range(4)]
+    p.append(stats.kstest(_rotation_angle(q), lambda w: (w - np.sin(w)) / np.pi).pvalue)
+    c_bo = np.asarray(attitude.dcm(q))
+    p.append(stats.kstest(c_bo[:, 0, 0], stats.uniform(-1, 2).cdf).pvalue)
+    return p
+
+
+def test_so3_sampler_is_uniform():
+    n = 4000
+    q = np.asarray(sweep.sample_so3(jax.random.key(11), (n,)))
+    assert min(_haar_tests(q)) > 1e-3
+    # the cap sampler at 180 deg is Haar too (an independent construction)
+    qv = np.asarray(sweep.sample_vertical(jax.random.key(12), 180.0, (n,)))
+    assert min(_haar_tests(qv)) > 1e-3
+    # and at 30 deg the boom is uniform over the cap: cos(off-vertical) uniform on [cos 30, 1]
+    q30 = np.asarray(attitude.dcm(sweep.sample_vertical(jax.random.key(13), 30.0, (n,))))
+    lo = math.cos(math.radians(30))
+    assert q30[:, 0, 0].min() >= lo - 1e-12
+    assert stats.kstest(q30[:, 0, 0], stats.uniform(lo, 1 - lo).cdf).pvalue > 1e-3
+    # the test has power: Euler angles drawn uniformly are not uniform rotations
+    u = np.random.default_rng(1).random((n, 3))
+    bad = attitude.quat_from_dcm(
+        attitude.rpy_dcm(np.pi * (u[:, 0] - 0.5), 2 * np.pi * u[:, 1], 2 * np.pi * u[:, 2])
+    )
+    assert min(_haar_tests(np.asarray(bad))) < 1e-6
+
+
+# ------------------------------------------------------------------------------------------------
+# the settling test
+
+
+def test_settling_time_on_synthetic_series():
+    t = np.arange(0.0, 100.0, 1.0)  # samples every 1 s, window 10 s
+    st = lambda v, thr=1.0, w=10.0: float(sweep.settling_time(t, v, thr, w))
+    assert st(np.zeros_like(t)) == 0.0  # below from the start
+    assert st(np.full_like(t, 2.0)) == math.inf  # never below
+    # exponential decay 5 e^(-t/10) crosses 1 at t = 10 ln 5 = 16.09: the next sample, 17 s
+    assert st(5.0 * np.exp(-t / 10.0)) == 17.0
+    # a dip below for 5 s is not enough; a run of exactly the window is (>=)
+    v = np.full_like(t, 2.0)
+    v[20:25] = 0.0
+    v[40:51] = 0.0  # 40..50: 10 s from first to last sample
+    assert st(v) == 40.0
+    v[50] = 2.0  # 40..49: 9 s only
+    assert st(v) == math.inf
+    # settled, then kicked out: the first settling time stands
+    v = np.zeros_like(t)
+    v[60:] = 5.0
+    assert st(v) == 0.0
+    # below only at the end, for less than a window: not settled within the series
+    v = np.full_like(t, 2.0)
+    v[95:] = 0.0
+    assert st(v) == math.inf
+    # NaN counts as above; the threshold is strict
+    v = np.zeros_like(t)
+    v[5] = np.nan
+    assert st(v) == 6.0
+    assert st(np.ones_like(t)) == math.inf
+
+
+# ------------------------------------------------------------------------------------------------
+# invariance: chunk size, resume, device count, seed
+
+
+def test_results_do_not_depend_on_chunk_size_or_resume(reference, tmp_path):
+    out = tmp_path / "sweep"
+    seen = []
+
+    def stop_after_first(i, result):
+        seen.append(i)
+        if i == 0:
+            raise KeyboardInterrupt  # the sweep is killed after its first chunk
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_sweep(spec(chunk=4), out, progress=False, on_chunk=stop_after_first, plots=False)
+    assert (out / "chunk-000000.npz").exists() and not (out / "chunk-000001.npz").exists()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["chunks_done"] == [0] and not manifest["complete"]
+    partial = sweep.load_sweep(out)  # the finished chunk is readable on its own
+    assert partial.summary["n"] == 4
+    with pytest.raises(ValueError, match="--resume"):  # no silent overwrite
+        sweep.run_sweep(spec(chunk=4), out, progress=False)
+
+    seen.clear()
+    resumed = sweep.run_sweep(
+        spec(chunk=4),
+        out,
+        resume=True,
+        progress=False,
+        on_chunk=lambda i, r: seen.append(i),
+        plots=False,
+    )
+    assert seen == [1]  # only the missing chunk ran
+    assert_same(resumed.members, reference.members)  # chunk size 4 + resume == one chunk of 6
+
+    # losing a chunk file (or a crash while writing it) costs that chunk only
+    (out / "chunk-000000.npz").unlink()
+    seen.clear()
+    again = sweep.run_sweep(
+        spec(chunk=4),
+        out,
+        resume=True,
+        progress=False,
+        on_chunk=lambda i, r: seen.append(i),
+        plots=False,
+    )
+    assert seen == [0]
+    assert_same(again.members, resumed.members, exact=True)
+    assert_same(sweep.load_sweep(out).members, resumed.members, exact=True)
+
+
+def test_same_seed_same_numbers_other_seed_other_numbers(reference):
+    again = sweep.run_sweep(spec(), progress=False)
+    assert_same(again.members, reference.members, exact=True)
+    other = sweep.run_sweep(spec(seed=4), progress=False)
+    assert not np.any(
+        other.members["final_amplitude_deg"] == reference.members["final_amplitude_deg"]
+    )
+
+
+def test_eight_fake_cpu_devices_give_the_same_numbers(reference, tmp_path):
+    script = textwrap.dedent(f"""
+        import jax, numpy as np
+        jax.config.update("jax_enable_x64", True)
+        from hystjax import sweep
+        assert jax.device_count() == 8, jax.devices()
+        spec = sweep.SweepSpec("nwl", n=6, seed=3, chunk=6, vary={VARY!r}, **{SMALL!r})
+        result = sweep.run_sweep(spec, {str(tmp_path / "sweep8")!r}, progress=False, plots=False)
+        assert result.manifest["devices"]["count"] == 8
+        d = sweep.draw(spec, np.arange(6))
+        setup = sweep.prepare(spec)
+        out = sweep._runner(setup.static, sweep.device_mesh())(
+            setup.base, jax.tree_util.tree_map(lambda x: np.concatenate([x, x[:2]]), d))
+        print("shards", len(out["final_amplitude_deg"].sharding.device_set))
+    """)
+    env = {
+        **os.environ,
+        "XLA_FLAGS": "--xla_force_host_platform_device_count=8",
+        "JAX_PLATFORMS": "cpu",
+    }
+    proc = subprocess.run(
+        [sys.executable, "-c", script],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "shards 8" in proc.stdout  # the batch really was split over 8 devices
+    eight = sweep.load_sweep(tmp_path / "sweep8")
+    # one member per device compiles differently from six on one: equal to rounding
+    assert_same(eight.members, reference.members)
+
+
+@pytest.mark.skipif(
+    not os.environ.get("HYSTJAX_TEST_MULTIPROCESS"),
+    reason="two jax.distributed processes on localhost (about 20 s more); "
+    "set HYSTJAX_TEST_MULTIPROCESS=1",
+)
+def test_two_processes_through_jax_distributed_give_the_same_numbers(reference, tmp_path):
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("localhost", 0))
+        port = sock.getsockname()[1]
+    script = textwrap.dedent(f"""
+        import sys, jax
+        jax.config.update("jax_enable_x64", True)
+        jax.distributed.initialize("localhost:{port}", num_processes=2, process_id=int(sys.argv[1]))
+        from hystjax import sweep
+        assert jax.process_count() == 2 and jax.device_count() == 2
+        spec = sweep.SweepSpec("nwl", n=6, seed=3, chunk=4, vary={VARY!r}, **{SMALL!r})
+        sweep.run_sweep(spec, {str(tmp_path / "multi")!r}, progress=False, plots=False)
+    """)
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    env.pop("XLA_FLAGS", None)
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", script, str(i)], env=env, stderr=subprocess.PIPE, text=True
+        )
+        for i in range(2)
+    ]
+    errs = [p.communicate(timeout=300)[1] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], errs
+    multi = sweep.load_sweep(tmp_path / "multi")
+    assert multi.manifest["devices"] == {"count": 2, "platform": "cpu", "processes": 2}
+    assert_same(multi.members, reference.members)
+
+
+# ------------------------------------------------------------------------------------------------
+# physics of single releases
+
+
+def test_small_angle_release_stays_small_and_near_inverted_release_is_flagged():
+    s = spec(angle_threshold_deg=12.0)  # thresholds are arrays: the same compiled program
+    setup = sweep.prepare(s)
+    d = sweep.draw(s, [0, 1, 2])
+    pitches = (5.0, 178.0, 90.0)  # deg, at rest in the orbital frame
+    q = [
+        np.asarray(attitude.quat_from_dcm(attitude.rpy_dcm(0.0, math.radians(p), 0.0)))
+        for p in pitches
+    ]
+    d = dataclasses.replace(d, q_bo=np.stack(q), rates_deg_s=np.zeros((3, 3)))
+    m = sweep.run_members(setup, d, batch=6)
+    np.testing.assert_allclose(m["initial_off_vertical_deg"], [5.0, 178.0, 90.0], atol=1e-9)
+    assert not m["nonfinite"].any()
+    # 5 deg: the gravity-gradient libration stays small (the 0.06 eccentricity forces a few deg)
+    assert np.all(m["envelope_max_off_vertical_deg"][0] < 15.0)
+    assert m["settling_time_s"][0] == 0.0 and not m["inverted"][0]
+    # 178 deg: the boom hangs down and stays there, captured upside-down
+    assert m["inverted"][1] and m["final_min_off_vertical_deg"][1] > 165.0
+    assert m["final_amplitude_about_captured_deg"][1] < 15.0 and math.isinf(m["settling_time_s"][1])
+    # 90 deg (boom horizontal): neither settled nor inverted within 3 orbits
+    assert not m["inverted"][2] and math.isinf(m["settling_time_s"][2])
+    # nwl turns slowly: every member's rate is below 1 deg/s all along
+    assert np.all(m["rate_settling_time_s"] == 0.0) and np.all(m["envelope_max_rate_deg_s"] < 1.0)
+
+
+# ------------------------------------------------------------------------------------------------
+# the command line
+
+
+def run_main(argv, capsys):
+    tb = ""
+    try:
+        code = cli.main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = exc.code
+    except Exception:  # noqa: BLE001 - a traceback is a failure, reported via err
+        code, tb = "exception", traceback.format_exc()
+    out, err = capsys.readouterr()
+    return code, out, err + tb
+
+
+def sweep_argv(out, *extra, seed=3):
+    vary = [f"{k}={v}" for k, v in VARY.items()]
+    return [
+        "sweep",
+        "--preset",
+        "nwl",
+        "--n",
+        "6",
+        "--seed",
+        str(seed),
+        "--chunk",
+        "4",
+        "--out",
+        out,
+        *CLI_SMALL,
+        "--vary",
+        *vary,
+        *extra,
+    ]
+
+
+def test_cli_writes_the_files_and_refuses_a_mismatched_resume(reference, tmp_path, capsys):
+    out = tmp_path / "cli"
+    code, _, err = run_main(sweep_argv(out), capsys)
+    assert code == 0, err
+    names = {p.name for p in out.iterdir()}
+    assert {
+        "manifest.json",
+        "chunk-000000.npz",
+        "chunk-000001.npz",
+        "results.npz",
+        "members.csv",
+        "summary.json",
+        "settling.png",
+        "envelopes.png",
+        "outcomes.png",
+    } <= names
+    assert not [n for n in names if n.endswith(".tmp")]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["complete"] and manifest["chunks_done"] == [0, 1]
+    for key, value in {
+        "preset": "nwl",
+        "seed": 3,
+        "n": 6,
+        "orbits": 3,
+        "chunk": 4,
+        "metric": "off_vertical",
+        "format": sweep.FORMAT_TAG,
+    }.items():
+        assert manifest[key] == value
+    assert manifest["vary"]["rates_deg_s"] == "normal(0.0, 0.02)" and manifest["version"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n"] == 6 and 0.0 <= summary["fraction_inverted"] <= 1.0
+    lines = (out / "members.csv").read_text().splitlines()
+    assert lines[0].startswith("member [1],settling_time_orbits [orbits]") and len(lines) == 7
+    for png in ("settling.png", "envelopes.png", "outcomes.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with np.load(out / "results.npz") as z:
+        assert_same({k: z[k] for k in z.files}, reference.members)
+    assert "off-vertical below 15 deg" in err  # the default threshold
+
+    # resuming a finished sweep with the same settings is a no-op that succeeds
+    code, _, err = run_main(sweep_argv(out, "--resume"), capsys)
+    assert code == 0, err
+    # other settings: one line naming what differs, exit 2, nothing changed
+    before = (out / "manifest.json").read_text()
+    for extra, word in ((["--resume"], "seed"), (["--resume", "--chunk", "3"], "chunk")):
+        code, _, err = run_main(sweep_argv(out, *extra, seed=9 if word == "seed" else 3), capsys)
+        assert code == 2 and err.count("\n") == 1 and err.startswith("hystjax: error: --resume"), (
+            err
+        )
+        assert word in err and "Traceback" not in err
+    assert (out / "manifest.json").read_text() == before
+    code, _, err = run_main(sweep_argv(tmp_path / "none", "--resume"), capsys)
+    assert code == 2 and "nothing to resume" in err and err.count("\n") == 1
+    code, _, err = run_main(sweep_argv(out), capsys)  # no --resume on a used folder
+    assert code == 2 and "--resume" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--vary", "rates_deg_s=gauss(0,1)"], ["--vary rates_deg_s=gauss(0,1)"]),
+        (["--vary", "colour=1"], ["colour"]),
+        (["--n", "0"], ["--n", "0"]),
+        (["--chunk", "-2"], ["--chunk", "-2"]),
+        (["--threshold-deg", "120"], ["--threshold-deg", "120"]),
+        (["--preset", "nope"], ["--preset", "nope"]),
+        (["--orbits", "1.5"], ["--orbits", "1.5"]),
+    ],
+)
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, extra, words):
+    code, _, err = run_main(sweep_argv(tmp_path / "x", *extra), capsys)
+    assert code == 2 and err.count("\n") == 1 and err.startswith("hystjax: error:"), err
+    assert "Traceback" not in err
+    for w in words:
+        assert w in err, (w, err)
+    assert not (tmp_path / "x").exists()
