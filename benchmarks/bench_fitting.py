@@ -27,6 +27,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lbfgs-steps", type=int, default=200)
     ap.add_argument("--prior", type=float, default=0.0, help="ridge weight towards the pipeline table")
+    ap.add_argument("--all-curves", action="store_true",
+                    help="fit the interpolated curves 2, 4, ..., 10 too (default: 1, 3, 5, 7, 9)")
     args = ap.parse_args()
     d_m = ge1964.D_M_REPORT
 
@@ -49,7 +51,8 @@ def main() -> None:
 
     train = validation.training_measurements(loops, d_m)
     fitted, history = joint.joint_fit(table, train, steps=0, lbfgs_steps=args.lbfgs_steps,
-                                      penalties=joint.Penalties(prior=args.prior))
+                                      penalties=joint.Penalties(prior=args.prior),
+                                      fit_curves=None if args.all_curves else (1, 3, 5, 7, 9))
     print(f"joint fit: {history.stages} {history.loss.size} steps in {history.seconds:.1f} s "
           f"(compile included); terms {history.terms}; check_curves findings: "
           f"{len(hystjax.check_curves(fitted))}")

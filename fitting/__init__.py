@@ -70,3 +70,8 @@ __all__ = [
     "stretch_factors",
     "surrogate",
 ]
+
+# issue #5: damping calibration against an observed envelope (fitting.calibrate)
+from . import calibrate
+
+__all__ += ["calibrate"]

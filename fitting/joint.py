@@ -387,6 +387,7 @@ def joint_fit(
     fit_stretch: bool = False,
     penalties: Penalties = Penalties(),
     capacity: int = FIT_CAPACITY,
+    fit_curves: Sequence[int] | None = None,
 ) -> tuple[ReferenceCurves, FitHistory]:
     """Fit all coefficients of ``initial`` (and optionally the stretch factors F, C of eq. 6) to
     every measurement at once, through the tracing model.
@@ -402,6 +403,12 @@ def joint_fit(
             (H_tip / C, F B_tip).
         penalties: :class:`Penalties` weights and margins.
         capacity: stack capacity for the traces (static).
+        fit_curves: the (1-based) curve numbers to fit; the others keep the initial table's
+            coefficients. Default: every curve but the top. ``(1, 3, 5, 7, 9)`` fits the curves
+            that stand for measured branches and keeps the pipeline's interpolated curves 2, 4,
+            ..., 10: first-order reversal data constrain those only through the tracer's
+            interpolation, and freeing them lets the fit bend them in ways that do not
+            generalise (measured on the surrogate: random histories traced 40 % worse).
 
     Returns:
         (table, :class:`FitHistory`). The table is a :class:`hystjax.ReferenceCurves`; check it
@@ -428,7 +435,25 @@ def joint_fit(
     top_row = jnp.asarray(p0[-1])
     # natural ends of curves 2..K-1 (those below B_tip), in u, from the initial table
     ends0 = natural_ends(initial) / scale
-    free0 = {"curve1": jnp.asarray(p0[0, :-1]), "others": jnp.asarray(p0[1:-1])}
+    fit_set = set(range(1, K)) if fit_curves is None else {int(k) for k in fit_curves}
+    if not fit_set or not fit_set <= set(range(1, K)):
+        raise ValueError(f"fit_curves must be curve numbers between 1 and {K - 1} (the top curve "
+                         f"{K} is fixed), got {sorted(fit_set)}")
+    others_idx = np.array([k - 2 for k in range(2, K) if k in fit_set], dtype=int)
+    fixed_c1, fixed_others = jnp.asarray(p0[0, :-1]), jnp.asarray(p0[1:-1])
+    free0 = {}
+    if 1 in fit_set:
+        free0["curve1"] = fixed_c1
+    if others_idx.size:
+        free0["others"] = fixed_others[others_idx]
+
+    def expand(free):
+        full = dict(free)
+        full["curve1"] = free.get("curve1", fixed_c1)
+        full["others"] = (fixed_others.at[others_idx].set(free["others"]) if "others" in free
+                          else fixed_others)
+        return full
+
     if fit_stretch:
         free0["log_f"] = jnp.asarray(0.0)
         free0["log_c"] = jnp.asarray(0.0)
@@ -449,7 +474,7 @@ def joint_fit(
 
     def parts(flat):
         free = unravel(flat)
-        p = _full_scaled(free, top_row)
+        p = _full_scaled(expand(free), top_row)
         coeffs = _scaled_to_coefficients(p, a0, b_tip_j, scale)
         if fit_stretch:
             table = _stretched(coeffs, h_tip_j, b_tip_j, free["log_f"], free["log_c"])
@@ -538,7 +563,7 @@ def joint_fit(
         best = (float(loss), flat)
     (_, (_, _, terms)), _ = value_and_grad(best[1])
     free = unravel(best[1])
-    p = _full_scaled(free, top_row)
+    p = _full_scaled(expand(free), top_row)
     coeffs = _scaled_to_coefficients(p, a0, b_tip_j, scale)
     f = c = 1.0
     if fit_stretch:

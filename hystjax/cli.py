@@ -96,7 +96,8 @@ def _build_parser() -> argparse.ArgumentParser:
     f.add_argument("--joint", action="store_true",
                    help="then refine all coefficients jointly with optax through the tracing "
                    "model, so the traced B of every measured branch matches the data")
-    f.add_argument("--joint-steps", type=int, default=1000, help="Adam steps of --joint (default 1000)")
+    f.add_argument("--joint-steps", type=int, default=200,
+                   help="L-BFGS steps of --joint, from the pipeline's table (default 200)")
     f.add_argument("--plot", metavar="FIT.png", help="plot data, fitted curves and residuals")
     f.add_argument("--rx-ohm", type=float, metavar="OHM",
                    help="--format rig: the drive's series (measuring) resistor, ohm (default: "
@@ -113,6 +114,10 @@ def _build_parser() -> argparse.ArgumentParser:
     from .cli_sweep import add_parser as add_sweep_parser
 
     add_sweep_parser(sub)
+
+    from .cli_calibrate import add_parser as add_calibrate_parser
+
+    add_calibrate_parser(sub)
     return parser
 
 
@@ -145,6 +150,10 @@ def main(argv: list[str] | None = None) -> int:
             from .cli_sweep import run as run_sweep
 
             return run_sweep(args)
+        if args.command == "calibrate":
+            from .cli_calibrate import run as run_calibrate
+
+            return run_calibrate(args)
     except (CurvesFileError, FieldFileError, LoopFileError) as exc:
         print(f"hystjax: error: {exc}", file=sys.stderr)
         return 2
@@ -423,9 +432,12 @@ def _fit(args) -> int:
             h = he(br)
             ms.append(joint.forc_measurement(h[0], h, br.b_g, float(table.h_tip), name=br.name))
         before = joint.traced_error(table, ms)
-        table, history = joint.joint_fit(table, ms, steps=args.joint_steps)
+        odd = tuple(range(1, 2 * len(rising) + 2, 2))  # the curves that stand for measured branches
+        table, history = joint.joint_fit(table, ms, steps=0, lbfgs_steps=args.joint_steps,
+                                         fit_curves=odd)
         after = joint.traced_error(table, ms)
-        joint_note = (f"joint fit (fitting.joint, {args.joint_steps} Adam steps) of the traced "
+        joint_note = (f"joint fit (fitting.joint, {args.joint_steps} L-BFGS steps, curves "
+                      f"{', '.join(map(str, odd))}) of the traced "
                       f"branches: max/RMS {before[0]:.1f}/{before[1]:.1f} G -> {after[0]:.1f}/{after[1]:.1f} G")
         print(joint_note)
     stretch = None

@@ -191,3 +191,17 @@ def test_fit_stretch_factors_short(fits):
     assert float(table.b_tip) == pytest.approx(f * B_TIP) and float(table.h_tip) == pytest.approx(H_TIP / c)
     assert np.all(np.isfinite(history.grad_norm))
     assert hystjax.check_curves(table) == []
+
+
+def test_fit_curves_keeps_the_other_curves(fits):
+    """fit_curves=(1, 3, 5, 7, 9): the interpolated curves and the top stay the initial table's,
+    exactly; the fitted ones move; a bad curve number is refused."""
+    pipeline, train = fits["pipeline"], fits["train"]
+    table, history = joint.joint_fit(pipeline, train, steps=3, learning_rate=1e-3,
+                                     fit_curves=(1, 3, 5, 7, 9))
+    c0, c1 = np.asarray(pipeline.coefficients), np.asarray(table.coefficients)
+    np.testing.assert_allclose(c1[[1, 3, 5, 7, 9, 10]], c0[[1, 3, 5, 7, 9, 10]], rtol=1e-12, atol=1e-9)
+    assert np.all(np.max(np.abs(c1[[0, 2, 4, 6, 8]] - c0[[0, 2, 4, 6, 8]]), axis=1) > 0.1)
+    assert history.loss.size == 3
+    with pytest.raises(ValueError, match="fit_curves"):
+        joint.joint_fit(pipeline, train, steps=1, fit_curves=(11,))

@@ -1,0 +1,279 @@
+"""Losses on whole long trajectories (hundreds of thousands to millions of steps) and their
+derivatives, with reverse-mode memory that grows far slower than the number of steps.
+
+A run of ``N = S x B x k`` accepted steps is laid out as
+
+* ``S`` **segments** (the outer ``lax.scan``), each of
+* ``B`` **blocks** (the inner ``lax.scan``), each of
+* ``k = config.steps_per_save`` **steps** (the innermost ``lax.scan`` over
+  :func:`hystjax.simulator.step`).
+
+After every block a small **sample** is taken from the state (the absolute body rates, the
+off-vertical angle, or any ``sample(params, config, state)``), and the samples of a segment are
+**reduced on the fly** (max, min, sum or mean) into one value per segment: a per-orbit (or
+per-interval) envelope, or a partial sum of a loss. Nothing per-step or per-block leaves the
+driver; the output is ``(S, ...)``.
+
+Memory of reverse mode (:func:`reduce_segments`, ``checkpoint=``):
+
+* ``"none"``: no checkpointing; the backward pass keeps every step's residuals (the RK4 stages,
+  the rods' stack masks, ...): memory ~ ``N x r`` with ``r`` the residuals of one step
+  (tens of kB with a 128-entry reversal stack). A week of a CubeSat at 0.5 s does not fit.
+* ``"block"``: each block is wrapped in ``jax.checkpoint`` (what
+  :func:`hystjax.simulator.simulate` does): the backward pass keeps one state per block and
+  recomputes a block's steps while differentiating it: memory ~ ``(N / k) x s + k x r``, with
+  ``s`` the size of one :class:`~hystjax.simulator.SimState` (a few kB: the reversal stacks).
+  Linear in N.
+* ``"two-level"`` (default): the segment is checkpointed as well. The forward pass keeps only
+  the ``S`` segment-initial states; the backward pass recomputes one segment at a time (keeping
+  its ``B`` block states) and, inside it, one block at a time (keeping its ``k`` steps'
+  residuals): memory ~ ``(S + B) x s + k x r``. With ``S ~ B ~ sqrt(N / k)``
+  (:func:`plan_for`) this grows like ``sqrt(N)``; with the segments fixed by the observations
+  (one per orbit or per interval) it grows with ``S + B``. The price is one extra forward pass:
+  a gradient costs about three forward runs plus the backward sweep.
+
+Forward mode needs no memory at all beyond a forward run (the tangents travel with the primal):
+for a handful of parameters it is cheaper than reverse mode. :func:`value_and_jacfwd` gives the
+value and the Jacobian in one pass (a batched ``jax.jvp`` per input element, the primal
+computed once), and :func:`forward_mode` wraps a scalar function so that ``jax.grad`` (and so
+optax, including L-BFGS's line search) obtains its gradient by forward mode.
+
+:func:`compiled_memory` reports what XLA plans for a program (``memory_analysis()`` of the
+compiled executable), so the memory of a week-long gradient can be measured without running it.
+
+Units: as in :mod:`hystjax.simulator` (SI; samples in the units their names say: deg/s, deg).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import jax
+import jax.flatten_util
+import jax.numpy as jnp
+
+from . import attitude
+from .simulator import SimConfig, SimParams, SimState, environment, step
+
+__all__ = [
+    "CHECKPOINTS",
+    "REDUCTIONS",
+    "Plan",
+    "compiled_memory",
+    "envelope",
+    "forward_mode",
+    "plan_for",
+    "reduce_segments",
+    "sample_abs_rates_deg",
+    "sample_off_vertical_deg",
+    "value_and_jacfwd",
+]
+
+#: Checkpointing schemes of :func:`reduce_segments` (see the module docstring).
+CHECKPOINTS = ("none", "block", "two-level")
+#: Reductions of the samples within a segment.
+REDUCTIONS = ("max", "min", "sum", "mean")
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """The static layout of a long run (hashable; changing it recompiles).
+
+    Attributes:
+        num_segments: S, outer segments (one output row each, e.g. one per orbit or interval).
+        blocks_per_segment: B, blocks per segment; one sample is taken after each block.
+        checkpoint: ``"none"``, ``"block"`` or ``"two-level"`` (see the module docstring).
+
+    The block length k is ``SimConfig.steps_per_save``; the run has ``S x B x k`` steps of
+    ``SimConfig.dt`` seconds.
+    """
+
+    num_segments: int
+    blocks_per_segment: int
+    checkpoint: str = "two-level"
+
+    def __post_init__(self):
+        for name in ("num_segments", "blocks_per_segment"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if self.checkpoint not in CHECKPOINTS:
+            raise ValueError(f"checkpoint must be one of {', '.join(CHECKPOINTS)}, got {self.checkpoint!r}")
+
+    def num_steps(self, config: SimConfig) -> int:
+        """Accepted steps of the whole run."""
+        return self.num_segments * self.blocks_per_segment * config.steps_per_save
+
+    def segment_seconds(self, config: SimConfig) -> float:
+        """Length of one segment, s."""
+        return self.blocks_per_segment * config.steps_per_save * config.dt
+
+
+def plan_for(num_steps: int, config: SimConfig, *, checkpoint: str = "two-level") -> Plan:
+    """A plan of at least ``num_steps`` steps with S ~ B ~ sqrt(num_steps / k) (the layout that
+    makes two-level reverse-mode memory grow like sqrt(N)); the run is rounded up to whole
+    blocks and segments (``Plan.num_steps`` tells the exact count)."""
+    if not (isinstance(num_steps, int) and num_steps >= 1):
+        raise ValueError(f"num_steps must be a positive integer, got {num_steps!r}")
+    blocks = math.ceil(num_steps / config.steps_per_save)
+    per_segment = max(1, math.ceil(math.sqrt(blocks)))
+    return Plan(math.ceil(blocks / per_segment), per_segment, checkpoint)
+
+
+def sample_abs_rates_deg(params: SimParams, config: SimConfig, state: SimState) -> jax.Array:
+    """(3,) absolute body rates |omega| relative to inertial space, body axes, deg/s (what a
+    gyro reports)."""
+    return jnp.abs(jnp.rad2deg(state.omega))
+
+
+def sample_off_vertical_deg(params: SimParams, config: SimConfig, state: SimState) -> jax.Array:
+    """The angle between the boom (+X body) and the local vertical (zenith), deg: the
+    ``off_vertical`` output of :func:`hystjax.simulator.observe`, with gradients kept finite at
+    0 and 180 deg (atan2 of |x_hat x r_hat| and x_hat . r_hat, double-where)."""
+    env = environment(params, config, state.t)
+    r_hat_b = attitude.dcm(state.q) @ (env.r_eci / jnp.linalg.norm(env.r_eci))
+    s2 = r_hat_b[1] ** 2 + r_hat_b[2] ** 2
+    ok = s2 > 0
+    sin = jnp.where(ok, jnp.sqrt(jnp.where(ok, s2, 1.0)), 0.0)
+    return jnp.rad2deg(jnp.arctan2(sin, r_hat_b[0]))
+
+
+_IDENTITY = {"max": -jnp.inf, "min": jnp.inf, "sum": 0.0, "mean": 0.0}
+_COMBINE = {"max": jnp.maximum, "min": jnp.minimum, "sum": jnp.add, "mean": jnp.add}
+
+
+def reduce_segments(
+    params: SimParams,
+    config: SimConfig,
+    state: SimState,
+    plan: Plan,
+    sample: Callable = sample_abs_rates_deg,
+    reduce: str = "max",
+):
+    """Run ``plan.num_steps(config)`` steps from ``state`` and reduce the samples segment by
+    segment.
+
+    Args:
+        params, config, state: as for :func:`hystjax.simulator.simulate`.
+        plan: the static :class:`Plan` (segments, blocks per segment, checkpointing).
+        sample: ``sample(params, config, state) -> pytree of arrays``, taken after every block
+            of ``config.steps_per_save`` steps (not at the initial state); e.g.
+            :func:`sample_abs_rates_deg` (deg/s) or :func:`sample_off_vertical_deg` (deg).
+        reduce: ``"max"``, ``"min"``, ``"sum"`` or ``"mean"`` over the B samples of a segment,
+            elementwise.
+
+    Returns:
+        ``(final_state, per_segment)``: ``per_segment`` is the reduced sample pytree with a
+        leading axis of length S (segment i covers the blocks i B + 1 .. (i + 1) B).
+
+    Pure and traceable (``config``, ``plan``, ``sample`` and ``reduce`` static): jit it, vmap
+    it, differentiate it in either mode. Reverse-mode memory: see the module docstring.
+    """
+    if reduce not in REDUCTIONS:
+        raise ValueError(f"reduce must be one of {', '.join(REDUCTIONS)}, got {reduce!r}")
+    combine = _COMBINE[reduce]
+    k, nb = config.steps_per_save, plan.blocks_per_segment
+    shapes = jax.eval_shape(lambda s: sample(params, config, s), state)
+
+    def block(state):
+        state, _ = jax.lax.scan(lambda s, _: (step(params, config, s), None), state, None, length=k)
+        return state
+
+    if plan.checkpoint != "none":
+        block = jax.checkpoint(block, prevent_cse=False)
+
+    def inner(carry, _):
+        state, acc = carry
+        state = block(state)
+        acc = jax.tree_util.tree_map(combine, acc, sample(params, config, state))
+        return (state, acc), None
+
+    def segment(state):
+        acc = jax.tree_util.tree_map(lambda sd: jnp.full(sd.shape, _IDENTITY[reduce], sd.dtype), shapes)
+        (state, acc), _ = jax.lax.scan(inner, (state, acc), None, length=nb)
+        if reduce == "mean":
+            acc = jax.tree_util.tree_map(lambda a: a / nb, acc)
+        return state, acc
+
+    if plan.checkpoint == "two-level":
+        segment = jax.checkpoint(segment, prevent_cse=False)
+
+    return jax.lax.scan(lambda s, _: segment(s), state, None, length=plan.num_segments)
+
+
+def envelope(params: SimParams, config: SimConfig, state: SimState, plan: Plan, quantity: str = "rates"):
+    """Per-segment envelope of a long run: ``(final_state, env)``.
+
+    ``quantity="rates"``: ``env`` is (S, 3), the largest |omega| on each body axis within each
+    segment, deg/s (inertial rates). ``quantity="off_vertical"``: ``env`` is (S,), the largest
+    angle between the boom and the local vertical within each segment, deg. Sampled after every
+    block of ``config.steps_per_save`` steps.
+    """
+    samplers = {"rates": sample_abs_rates_deg, "off_vertical": sample_off_vertical_deg}
+    if quantity not in samplers:
+        raise ValueError(f"quantity must be 'rates' or 'off_vertical', got {quantity!r}")
+    return reduce_segments(params, config, state, plan, samplers[quantity], "max")
+
+
+# ----------------------------------------------------------------------------------------------
+# forward mode
+
+
+def value_and_jacfwd(f: Callable, x):
+    """``(f(x), J)`` by forward mode: one batched ``jax.jvp`` per element of the pytree ``x``
+    (the primal is computed once), J with the output's shape followed by ``x``'s structure (as
+    :func:`jax.jacfwd`). Memory: that of a forward run times the tangent count, nothing stored
+    per step."""
+    jac, value = jax.jacfwd(lambda v: (f(v), f(v)), has_aux=True)(x)
+    return value, jac
+
+
+def forward_mode(f: Callable) -> Callable:
+    """Wrap a scalar function ``f(x)`` (``x`` a pytree of arrays) so that reverse-mode
+    consumers (``jax.grad``, ``jax.value_and_grad``, optax) obtain its gradient by forward mode
+    (``jax.jacfwd``: one tangent per element of ``x``) instead of a backward sweep. Cheaper than
+    reverse mode for a few parameters, and needs no checkpoints. The wrapped function cannot
+    itself be differentiated in forward mode (it is a ``jax.custom_vjp``)."""
+
+    @jax.custom_vjp
+    def wrapped(x):
+        return f(x)
+
+    def fwd(x):
+        flat, unravel = jax.flatten_util.ravel_pytree(x)
+        value, g = value_and_jacfwd(lambda v: f(unravel(v)), flat)
+        return value, unravel(g)
+
+    def bwd(g, ct):
+        return (jax.tree_util.tree_map(lambda a: a * ct, g),)
+
+    wrapped.defvjp(fwd, bwd)
+    return wrapped
+
+
+# ----------------------------------------------------------------------------------------------
+# memory
+
+
+def compiled_memory(fn: Callable, *args, **kwargs) -> dict:
+    """What XLA plans for ``jax.jit(fn)(*args, **kwargs)`` without running it:
+    ``{"temp_bytes", "argument_bytes", "output_bytes", "generated_code_bytes", "compile_s"}``
+    from ``Compiled.memory_analysis()`` (NaN where the backend does not report it). The temp
+    bytes are the peak working memory of the program (e.g. the residuals a backward pass
+    keeps)."""
+    import time
+
+    t0 = time.perf_counter()
+    compiled = jax.jit(fn).lower(*args, **kwargs).compile()
+    seconds = time.perf_counter() - t0
+    mem = compiled.memory_analysis()
+    get = lambda name: float(getattr(mem, name, float("nan"))) if mem is not None else float("nan")
+    return {
+        "temp_bytes": get("temp_size_in_bytes"),
+        "argument_bytes": get("argument_size_in_bytes"),
+        "output_bytes": get("output_size_in_bytes"),
+        "generated_code_bytes": get("generated_code_size_in_bytes"),
+        "compile_s": seconds,
+    }

@@ -1,0 +1,192 @@
+"""fitting.calibrate and ``hystjax calibrate``: identifiability (known parameters plus noise are
+recovered within the stated tolerance), the parameter maps against the tracer, the observation
+files' one-line errors, and the command line."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import hystjax
+from fitting import calibrate as cal
+from hystjax import presets
+from hystjax.cli import main
+
+NWL = presets.build(presets.get("nwl"))
+
+
+def _nwl_problem():
+    """nwl at dt 20 s, the off-vertical envelope in quarter-orbit intervals over 6 orbits."""
+    params, config, initial, _ = NWL
+    config = dataclasses.replace(config, dt=20.0)
+    interval = round(float(params.orbit.period) / 4 / 20.0) * 20.0
+    return params, config, initial, interval
+
+
+def test_calibration_recovers_known_rod_scale_and_residual_moment():
+    """Identifiability: observations simulated with rod_moment_scale 0.7 and a residual moment
+    of 0.5 A m^2 along the boom, plus 0.2 deg Gaussian noise, are fitted from (1, 0).
+    Tolerance: within 3 Gauss-Newton sigma, and the scale within 5 % (measured: 0.7104 +/-
+    0.017 and 0.574 +/- 0.19 A m^2, correlation -0.50)."""
+    params, config, initial, interval = _nwl_problem()
+    truth = {"rod_moment_scale": 0.7, "residual_moment_x": 0.5}
+    probe = cal.Observations("off_vertical", interval, np.arange(24), np.ones((24, 1)))
+    setup = cal.make_setup(config, probe, sample_s=60.0)
+    clean = np.asarray(jax.jit(lambda v: cal.predict(v, params, initial, setup, probe.segment))(truth))
+    noisy = clean + np.random.default_rng(0).normal(0.0, 0.2, clean.shape)
+    obs = cal.Observations("off_vertical", interval, probe.segment, noisy, 0.2, "synthetic")
+    specs = [cal.parameter(params, "rod_moment_scale"),
+             cal.parameter(params, "residual_moment_x", initial=0.0, scale=1.0)]
+    res = cal.calibrate(params, config, initial, obs, specs, adam_steps=5, learning_rate=0.1,
+                        lbfgs_steps=15, sample_s=60.0, tol=1e-7)
+    print("\n" + res.report())
+    assert res.stages == ("adam", "lbfgs") and res.derivative == "forward"
+    assert res.cost[-1] < 0.2 * res.cost[0]
+    for name, true in truth.items():
+        assert abs(res.values[name] - true) < 3.0 * res.sigma[name], name
+    assert res.values["rod_moment_scale"] == pytest.approx(0.7, rel=0.05)
+    assert 0.005 < res.sigma["rod_moment_scale"] < 0.05
+    # the residuals are at the noise level (0.2 deg), not below, not far above
+    assert 0.1 < res.rms < 0.3
+    assert abs(res.correlation[0, 1]) < 0.9 and res.correlation[0, 0] == pytest.approx(1.0)
+
+
+def test_parameter_maps_act_on_the_traced_loop():
+    params, _, _, _ = presets.build(presets.get("quetzal1"))  # whatever table the preset names
+    table = params.spacecraft.curves
+    h = 0.5 * float(table.h_tip) * jnp.sin(jnp.linspace(0.0, 12.0, 200))
+    base = hystjax.trace(table, h).b
+
+    def traced(name, v, fields):
+        curves = cal.apply_parameters(params, {name: v}).spacecraft.curves
+        return hystjax.trace(curves, fields).b
+
+    # flux stretch F: B_S(H) = F B(H), the same torque as a factor F on the rod constant
+    np.testing.assert_allclose(traced("flux_stretch", 1.3, h), 1.3 * base, rtol=1e-10)
+    # field stretch S: B_S(H) = B(H / S): the loop S times wider
+    np.testing.assert_allclose(traced("field_stretch", 1.5, 1.5 * h), base, rtol=1e-9, atol=1e-6)
+    p = cal.apply_parameters(params, {"rod_moment_scale": 0.5, "inertia_xy": 1e-5, "residual_moment_z": 0.3})
+    np.testing.assert_allclose(p.spacecraft.rod_moment_per_gauss, 0.5 * params.spacecraft.rod_moment_per_gauss)
+    assert float(p.spacecraft.inertia[0, 1]) == float(p.spacecraft.inertia[1, 0]) == 1e-5
+    assert float(p.spacecraft.residual_moment[2]) == 0.3
+    with pytest.raises(ValueError, match="their product"):
+        cal.calibrate(params, NWL[1], NWL[2], cal.Observations("rates", 600.0, [0], [[1.0, 1.0, 1.0]]),
+                      [cal.parameter(params, "rod_moment_scale"), cal.parameter(params, "flux_stretch")])
+
+
+@pytest.mark.parametrize("lower,upper,initial", [(0.0, None, 0.3), (0.1, 2.0, 1.7), (None, 5.0, -2.0),
+                                                 (None, None, 0.74)])
+def test_bounds_by_reparametrisation(lower, upper, initial):
+    p = cal.Parameter("residual_moment_z", initial, lower, upper)
+    u = p.to_free(initial)
+    assert float(p.to_value(u)) == pytest.approx(initial, rel=1e-12)
+    for far in (-40.0, 40.0):  # anywhere in free space stays inside the bounds
+        v = float(p.to_value(far))
+        assert (lower is None or v >= lower) and (upper is None or v <= upper)
+    with pytest.raises(ValueError, match="strictly inside"):
+        cal.Parameter("rod_moment_scale", 3.0, 0.0, 2.0)
+    with pytest.raises(ValueError, match="unknown parameter"):
+        cal.Parameter("rod_volume", 1.0)
+
+
+GOOD = """# a comment
+t_start [h],t_end [h],omega_x_max [deg/s],omega_y_max [deg/s],omega_z_max [deg/s],sigma [deg/s]
+0,12,25,25,25,2
+156,168,3.5,3.5,,0.5
+"""
+
+
+def test_observation_file_round_trip(tmp_path):
+    path = tmp_path / "obs.csv"
+    path.write_text(GOOD)
+    obs = cal.read_observations(path)
+    assert obs.quantity == "rates" and obs.interval_s == 12 * 3600.0
+    np.testing.assert_array_equal(obs.segment, [0, 13])
+    assert math.isnan(obs.values[1, 2]) and obs.values[1, 0] == 3.5
+    np.testing.assert_allclose(obs.sigma[:, 0], [2.0, 0.5])
+    cal.write_observations(tmp_path / "again.csv", obs, time_unit="d")
+    again = cal.read_observations(tmp_path / "again.csv")
+    np.testing.assert_allclose(again.values, obs.values)
+    np.testing.assert_array_equal(again.segment, obs.segment)
+    assert again.interval_s == pytest.approx(obs.interval_s, rel=1e-12)
+    rad = tmp_path / "rad.csv"
+    rad.write_text("t_start [min],t_end [min],off_vertical_max [rad]\n0,30,0.5\n30,60,0.25\n")
+    r = cal.read_observations(rad)
+    assert r.quantity == "off_vertical" and r.interval_s == 1800.0
+    np.testing.assert_allclose(r.values[:, 0], np.rad2deg([0.5, 0.25]))
+
+
+@pytest.mark.parametrize("text,match", [
+    ("", "empty file"),
+    ("t_start,t_end,omega_x_max\n", r"row 1, field 1: header 't_start' must be 'name \[unit\]'"),
+    ("t_start [h],t_end [h],off_vertical_max [deg]\n", "no data rows"),
+    ("t_start [yr],t_end [h],off_vertical_max [deg]\n0,1,2\n", "row 1, field t_start: unknown time unit"),
+    ("t_start [h],t_end [h],omega_x_max [deg/s]\n0,1,2\n", "need either the three columns"),
+    ("t_start [h],t_end [h],off_vertical_max [arcmin]\n0,1,2\n", "field off_vertical_max: unknown unit"),
+    ("t_start [h],t_end [h],off_vertical_max [deg]\n0,1,2\n1,2,abc\n", "row 3, field off_vertical_max: 'abc' is not a number"),
+    ("t_start [h],t_end [h],off_vertical_max [deg]\n0,1,2\n1,3,2\n", "row 3, field t_end: every interval must be"),
+    ("t_start [h],t_end [h],off_vertical_max [deg]\n0,2,2\n3,5,2\n", "row 3, field t_start: 10800 s is not a multiple"),
+    ("t_start [h],t_end [h],off_vertical_max [deg]\n2,4,2\n0,2,2\n", "row 3, field t_start: intervals must increase"),
+    ("t_start [h],t_end [h],off_vertical_max [deg]\n0,1,-2\n", "row 2, field off_vertical_max: an envelope cannot be negative"),
+    ("t_start [h],t_end [h],off_vertical_max [deg],sigma [deg]\n0,1,2,0\n", "row 2, field sigma: must be a positive"),
+    ("t_start [h],t_end [h],off_vertical_max [deg],pitch [deg]\n0,1,2,0\n", "row 1, field pitch: unknown column"),
+])
+def test_bad_observation_files_give_one_line_errors(tmp_path, text, match):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(cal.ObservationFileError, match=match) as info:
+        cal.read_observations(path)
+    message = str(info.value)
+    assert "\n" not in message and message.startswith(str(path))
+
+
+def test_cli_calibrate_runs_and_reports(tmp_path, capsys):
+    params, _, _, _ = NWL
+    interval = round(float(params.orbit.period) / 2 / 60.0) * 60.0
+    obs = tmp_path / "obs.csv"
+    obs.write_text(f"t_start [s],t_end [s],off_vertical_max [deg]\n0,{interval},38\n{interval},"
+                   f"{2 * interval},36\n{2 * interval},{3 * interval},35\n")
+    out = tmp_path / "out"
+    code = main(["calibrate", str(obs), "--preset", "nwl", "--dt", "60", "--sample", "120",
+                 "--fit", "rod_moment_scale=0.8", "--adam-steps", "2", "--lbfgs-steps", "2",
+                 "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "rod_moment_scale" in captured.out and "1-sigma" in captured.out
+    summary = json.loads((out / "calibration.json").read_text())
+    assert summary["names"] == ["rod_moment_scale"] and summary["values"]["rod_moment_scale"] > 0
+    assert len(json.loads((out / "calibration-log.json").read_text())["history"]) >= 2
+    assert cal.read_observations(out / "predicted.csv").values.shape == (3, 1)
+
+
+@pytest.mark.parametrize("args,match", [
+    (["--fit", "rod_volume"], "--fit 'rod_volume': unknown parameter"),
+    (["--fit", "rod_moment_scale=abc"], "initial value 'abc' is not a number"),
+    (["--fit", "rod_moment_scale=2,0,1"], "not strictly inside"),
+    (["--fit", "rod_moment_scale", "--fit", "flux_stretch"], "their product"),
+    (["--fit", "rod_moment_scale", "--preset", "tiny"], "--preset 'tiny': unknown"),
+    (["--fit", "rod_moment_scale", "--dt", "7"], "not a whole number of steps"),
+    (["--fit", "rod_moment_scale", "--dt", "-1"], "--dt -1.0: must be a positive number"),
+    (["--fit", "rod_moment_scale", "--rates", "1,2"], "--rates '1,2': expected three"),
+])
+def test_cli_calibrate_bad_input_exits_2_with_one_line(tmp_path, capsys, args, match):
+    obs = tmp_path / "obs.csv"
+    obs.write_text("t_start [s],t_end [s],off_vertical_max [deg]\n0,600,30\n600,1200,29\n")
+    code = main(["calibrate", str(obs), "--out", str(tmp_path / "o"), *args])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("hystjax: error: ") and match in err
+
+
+def test_cli_calibrate_bad_file_exits_2(tmp_path, capsys):
+    obs = tmp_path / "obs.csv"
+    obs.write_text("t_start [s],t_end [s],off_vertical_max [deg]\n0,600,x\n")
+    assert main(["calibrate", str(obs), "--fit", "rod_moment_scale"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "row 2, field off_vertical_max" in err
