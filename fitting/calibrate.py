@@ -980,7 +980,7 @@ def _main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fitting.calibrate", description="Damping calibration "
                                      "worked case: Quetzal-1's rate decay (Alvarez et al. 2023).")
     parser.add_argument("--quetzal1", action="store_true", help="run the Quetzal-1 worked case")
-    parser.add_argument("--small", action="store_true", help="12 h instead of a week (quick)")
+    parser.add_argument("--small", action="store_true", help="a 2 h check with a known answer instead of the week (quick)")
     parser.add_argument("--datasheet-table", action="store_true",
                         help="use fitting.datasheet.rod_table for HyMu-80 95 x 1 mm (tip 0.6 Oe) "
                         "instead of the preset's table")
