@@ -22,12 +22,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from analytic_loop import make_curves
 
 import hystjax
 from hystjax import attitude, design, presets, simulator
 from hystjax import orbit as orbit_mod
 from hystjax.run import health, per_orbit_max, raise_health
 from hystjax.simulator import SimConfig, SimParams, Spacecraft
+
+#: The integrator's tests run the nwl preset on the analytic test table (the figures quoted in
+#: the comments were measured with it), not on whichever fitted table the package embeds.
+_TEST_CURVES = make_curves()
+
+
+def _nwl_build():
+    return presets.build(presets.get("nwl"), curves=_TEST_CURVES)
 
 SIM = jax.jit(simulator.simulate, static_argnums=(1, 3))
 STEP = jax.jit(simulator.step, static_argnums=(1,))
@@ -67,7 +76,7 @@ def bare_spacecraft(inertia, curves):
 
 def nwl_circular():
     """The nwl preset (rods, inertia, release attitude) in a circular 700 km orbit, fixed node."""
-    params, config, initial, _ = presets.build(presets.get("nwl"))
+    params, config, initial, _ = _nwl_build()
     return dataclasses.replace(params, orbit=circular_orbit()), config, initial
 
 
@@ -217,7 +226,7 @@ LIB_SAVES = int(round(LIB_ORBITS * float(LIB_ORBIT.period) / (LIB_CONFIG.dt * LI
 
 
 def _nwl_inertia():
-    return np.asarray(presets.build(presets.get("nwl"))[0].spacecraft.inertia)
+    return np.asarray(_nwl_build()[0].spacecraft.inertia)
 
 
 @pytest.mark.parametrize("which", ["diag-20-90-100", "nwl-slender-boom"])
@@ -361,7 +370,7 @@ CONV_REF_DT = 1.25
 
 
 def _nwl_final_omega(rod_update, dt):
-    params, config, initial, _ = presets.build(presets.get("nwl"))
+    params, config, initial, _ = _nwl_build()
     config = dataclasses.replace(config, dt=dt, steps_per_save=int(round(CONV_T / dt)), rod_update=rod_update)
     state = simulator.initial_state(params, config, **initial)
     final, _ = SIM(params, config, state, 1)
@@ -411,7 +420,7 @@ def test_stage_variant_converges_faster_than_report(report_errors):
 def test_stage_step_jit_equals_eager():
     """The minimal reproduction of the jit bug described at the top of the file: one 'stage'
     step, jitted and eager, from the same state."""
-    params, config, initial, _ = presets.build(presets.get("nwl"))
+    params, config, initial, _ = _nwl_build()
     config = dataclasses.replace(config, dt=1.25, rod_update="stage")
     state = simulator.step(params, config, simulator.initial_state(params, config, **initial))
 
@@ -432,12 +441,12 @@ def test_stage_step_jit_equals_eager():
 # --------------------------------------------------------------------------------------------
 # 6. gradients and vmap
 
-GRAD_CONFIG = dataclasses.replace(presets.build(presets.get("nwl"))[1], dt=10.0, steps_per_save=12)
+GRAD_CONFIG = dataclasses.replace(_nwl_build()[1], dt=10.0, steps_per_save=12)
 GRAD_SAVES = 10  # 1200 s, 0.2 orbit
 
 
 def _final_sum_omega2(rates, rod0, roll, pitch):
-    params, _, _, _ = presets.build(presets.get("nwl"))
+    params, _, _, _ = _nwl_build()
     sc = params.spacecraft
     sc = dataclasses.replace(sc, rod_moment_per_gauss=sc.rod_moment_per_gauss.at[0].set(rod0))
     params = dataclasses.replace(params, spacecraft=sc)
@@ -447,7 +456,7 @@ def _final_sum_omega2(rates, rod0, roll, pitch):
 
 
 def test_grad_matches_central_differences():
-    params, _, initial, _ = presets.build(presets.get("nwl"))
+    params, _, initial, _ = _nwl_build()
     rates = jnp.array([1e-3, -5e-4, 2e-3])
     rod0 = params.spacecraft.rod_moment_per_gauss[0]
     roll, pitch = initial["roll"], initial["pitch"]
@@ -469,14 +478,14 @@ def test_grad_matches_central_differences():
 
 #: One nwl set-up shared by the vmap, IGRF and health tests (one compile of the dipole run):
 #: 20 s steps, a save every 600 s, 40 saves = 4 orbits of the preset's orbit.
-SHARED_CONFIG = dataclasses.replace(presets.build(presets.get("nwl"))[1], dt=20.0, steps_per_save=30)
+SHARED_CONFIG = dataclasses.replace(_nwl_build()[1], dt=20.0, steps_per_save=30)
 SHARED_SAVES = 40
 
 
 def test_vmap_over_initial_conditions_equals_loop():
     # 0.2 orbit: over several orbits the light roll axis of the nwl vehicle amplifies the
     # rounding differences between batched and single code (6e-12 relative after 4 orbits)
-    params, _, _, _ = presets.build(presets.get("nwl"))
+    params, _, _, _ = _nwl_build()
     rolls = jnp.array([0.0, 10.0, -20.0, 30.0]) * DEG
     pitches = jnp.array([5.0, -15.0, 25.0, 0.0]) * DEG
 
@@ -506,7 +515,7 @@ def test_vmap_over_initial_conditions_equals_loop():
 
 
 def test_igrf_field_runs_and_differs_from_dipole():
-    params, _, initial, _ = presets.build(presets.get("nwl"))
+    params, _, initial, _ = _nwl_build()
     start = simulator.initial_state(params, SHARED_CONFIG, **initial)
     _, od = SIM(params, SHARED_CONFIG, start, SHARED_SAVES)
     igrf = dataclasses.replace(SHARED_CONFIG, field="igrf")
@@ -538,7 +547,7 @@ def test_health_catches_a_step_far_too_large_for_a_tumble():
 
 
 def test_health_warns_on_stack_overflow():
-    params, _, initial, _ = presets.build(presets.get("nwl"))
+    params, _, initial, _ = _nwl_build()
     tiny = dataclasses.replace(SHARED_CONFIG, capacity=4)
     final, obs = SIM(params, tiny, simulator.initial_state(params, tiny, **initial), SHARED_SAVES)
     assert final.rods.capacity == 4
