@@ -142,7 +142,7 @@ QUETZAL1 = {
         "curves": "datasheet-hymu80-rod-95x1mm",
     },
     "initial": {"roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0, "rates_orbital_deg_s": [25.0, -25.0, 25.0]},
-    "run": {"orbits": 2.0, "dt_s": 0.5, "steps_per_save": 20, "field": "dipole", "rod_update": "report"},
+    "run": {"orbits": 2.0, "dt_s": 0.5, "steps_per_save": 20, "field": "dipole", "rod_update": "stage"},
     "assumed": {
         "orbit": "assumed 400 x 410 km at 51.6 deg, the ISS orbit at deployment",
         "spacecraft.inertia_kg_m2": "assumed: a 1.2 kg 1U cube (10 cm sides) with the mass slightly "
@@ -152,6 +152,11 @@ QUETZAL1 = {
         "recalled vendor values (Bs 7.4 kG, Br 3.5 kG, Hc 0.012 Oe), tip 0.6 Oe: SYNTHETIC, not a "
         "measurement of Quetzal-1's rods",
         "initial": "assumed: 25 deg/s on each axis, the tumble reported after deployment",
+        "run.rod_update": "stage, not the 1964 'report' coupling: at a 25 deg/s tumble the rods' "
+        "field turns by 12 deg per 0.5 s step, and the report scheme's one-step lag of B adds "
+        "spurious dissipation: after a week with the rods' moment scaled by 0.547 the X rate "
+        "envelope is 3.6 deg/s at dt 0.5 s and 9.3 deg/s at 0.25 s with 'report', 20.1 and "
+        "20.2 deg/s with 'stage' (converged)",
     },
 }
 
