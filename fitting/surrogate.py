@@ -295,37 +295,15 @@ class PreisachModel:
         """
         path = np.asarray(path, dtype=float).ravel()
         # turning points: alternating, starting with a virtual minimum at -inf (saturation)
-        stack = [-math.inf]
-        cur = -math.inf
-        rising = True
+        state = ([-math.inf], -math.inf, True)
 
         def step(h):
-            nonlocal cur, rising
-            if h == cur:
-                return
-            up = h > cur
-            if up != rising:
-                stack.append(cur)
-                rising = up
-            # wiping out: a rise past the last maximum (or a fall past the last minimum) erases
-            # the last pair of turning points
-            while len(stack) >= 3 and ((up and h >= stack[-2]) or (not up and h <= stack[-2])):
-                del stack[-2:]
-            cur = h
+            nonlocal state
+            state = self._moved(*state, h)
 
         def output():
-            pts = stack + [cur]
             # pts = [m0, M1, m1, M2, ...]: B_irr = -w + 2 sum E(M_k, m_{k-1}) - 2 sum E(M_k, m_k)
-            alphas, betas, signs = [], [], []
-            for i in range(1, len(pts)):
-                if i % 2 == 1:  # pts[i] is a maximum (or the current rising value)
-                    alphas.append(pts[i]); betas.append(pts[i - 1]); signs.append(2.0)
-                else:           # pts[i] is a minimum (or the current falling value)
-                    alphas.append(pts[i - 1]); betas.append(pts[i]); signs.append(-2.0)
-            irr = -self.p.w_irr_g
-            if alphas:
-                irr += float(np.dot(signs, self.everett(np.array(alphas), np.array(betas))))
-            return irr
+            return self._irreversible(state[0], state[1])
 
         if initial == "ac-demagnetized":
             for k in range(ac_steps + 1):
