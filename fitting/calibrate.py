@@ -866,7 +866,7 @@ def calibrate(
 # the worked case: Quetzal-1
 
 #: The known answer of ``quetzal1_case(small=True)``.
-SMALL_TRUE_SCALE = 0.6
+SMALL_TRUE_SCALE = 2.2
 
 #: Alvarez et al. (J. Small Satellites 12(2), 2023): Quetzal-1's body rates fell from about
 #: +/-25 deg/s to +/-3.5 deg/s per axis within one week of deployment.
@@ -889,7 +889,7 @@ def quetzal1_case(*, small: bool = False, curves: ReferenceCurves | None = None,
     week: see the module docstring). dt = 0.5 s, envelope sampled every 5 s: a week is 1.2 M
     steps per run, three runs (vmapped) per derivative.
 
-    ``small``: a 2 h horizon in 20 min intervals whose end target is the model's own envelope
+    ``small``: a 6 h horizon in 1 h intervals at dt 1 s whose end target is the model's own envelope
     at ``rod_moment_scale`` = :data:`SMALL_TRUE_SCALE` (a known answer, for tests and the
     notebook).
 
@@ -905,9 +905,9 @@ def quetzal1_case(*, small: bool = False, curves: ReferenceCurves | None = None,
     deg = math.pi / 180.0
     initial = {"roll": 0.0, "pitch": 0.0, "yaw": 0.0,
                "rates_orbital": jnp.array([r / math.sqrt(2.0), -r / math.sqrt(2.0), r]) * deg}
-    config = dataclasses.replace(config, dt=0.5)
-    if small:  # 2 h in 20 min intervals; the target is the model's own envelope at scale 0.6
-        interval, count, final_sig = 1200.0, 6, 0.3
+    config = dataclasses.replace(config, dt=1.0 if small else 0.5)
+    if small:  # 6 h in 1 h intervals at dt 1 s; the target is the model's own envelope at SMALL_TRUE_SCALE
+        interval, count, final_sig = 3600.0, 6, 0.3
     else:
         interval, count = 12 * 3600.0, round(QUETZAL1_FLIGHT["days"] * 2)
     every = Observations("rates", interval, np.arange(count), np.ones((count, 3)))
@@ -980,7 +980,7 @@ def _main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fitting.calibrate", description="Damping calibration "
                                      "worked case: Quetzal-1's rate decay (Alvarez et al. 2023).")
     parser.add_argument("--quetzal1", action="store_true", help="run the Quetzal-1 worked case")
-    parser.add_argument("--small", action="store_true", help="a 2 h check with a known answer instead of the week (quick)")
+    parser.add_argument("--small", action="store_true", help="a 6 h check with a known answer instead of the week (quick)")
     parser.add_argument("--datasheet-table", action="store_true",
                         help="use fitting.datasheet.rod_table for HyMu-80 95 x 1 mm (tip 0.6 Oe) "
                         "instead of the preset's table")

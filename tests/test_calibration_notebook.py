@@ -23,7 +23,7 @@ def test_notebook_recovers_known_parameters(tmp_path, monkeypatch):
     true, fitted, sigma = 0.7, s["ident_values"]["rod_moment_scale"], s["ident_sigma"]["rod_moment_scale"]
     assert abs(fitted - true) < 3 * sigma and fitted == pytest.approx(true, rel=0.05)
     assert 0.1 < s["ident_rms_deg"] < 0.3  # the residuals are the 0.2 deg noise
-    # Quetzal-1 small case: the known answer, and the tumble slows down over the 2 h
+    # Quetzal-1 small case: the known answer, and the tumble slows down over the 6 h
     assert s["quetzal_scale"] == pytest.approx(cal.SMALL_TRUE_SCALE, rel=0.15)
     assert abs(s["quetzal_scale"] - cal.SMALL_TRUE_SCALE) < 3 * s["quetzal_sigma"]
     first, last = s["quetzal_envelope_first"], s["quetzal_envelope_last"]
