@@ -84,6 +84,8 @@ from hystjax._files import read_text_file, write_text_atomic
 from hystjax.curves import ReferenceCurves
 from hystjax.simulator import SimConfig, SimParams, initial_state
 
+from ._optim import lbfgs_stepper
+
 __all__ = [
     "PARAMETERS",
     "CalibrationResult",
@@ -776,17 +778,8 @@ def calibrate(
         if math.isfinite(v) and v < best[0]:
             best = (float(v), u.copy())
         u = best[1].copy()
-        opt = optax.lbfgs()
-        fn = objective.fn
-        vgs = optax.value_and_grad_from_state(fn)
-
-        @jax.jit
-        def lbfgs_step(x, st):
-            value, g = vgs(x, state=st)
-            upd, st = opt.update(g, st, x, value=value, grad=g, value_fn=fn)
-            return optax.apply_updates(x, upd), st, value
-
-        st = opt.init(jnp.asarray(u))
+        lbfgs_init, lbfgs_step = lbfgs_stepper(objective.fn)
+        st = lbfgs_init(jnp.asarray(u))
         x = jnp.asarray(u)
         previous = math.inf
         for i in range(lbfgs_steps):

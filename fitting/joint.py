@@ -60,6 +60,8 @@ import optax
 import hystjax
 from hystjax import ReferenceCurves
 
+from ._optim import lbfgs_stepper
+
 __all__ = [
     "ComparisonReport",
     "FitHistory",
@@ -539,16 +541,8 @@ def joint_fit(
     stages = ("adam",) if steps else ()
     if lbfgs_steps:
         flat = best[1]
-        opt = optax.lbfgs()
-        vg = optax.value_and_grad_from_state(objective)
-
-        @jax.jit
-        def lbfgs_step(flat, state):
-            value, g = vg(flat, state=state)
-            updates, state = opt.update(g, state, flat, value=value, grad=g, value_fn=objective)
-            return optax.apply_updates(flat, updates), state, value
-
-        state = opt.init(flat)
+        lbfgs_init, lbfgs_step = lbfgs_stepper(objective)
+        state = lbfgs_init(flat)
         for _ in range(int(lbfgs_steps)):
             new, state, value = lbfgs_step(flat, state)
             (loss, (data, penalty, terms)), _ = value_and_grad(flat)

@@ -192,27 +192,6 @@ class LoopPrediction:
     b_traced_g: np.ndarray
 
 
-def _area(h, b):
-    h, b = np.r_[h, h[0]], np.r_[b, b[0]]
-    return float(np.sum(0.5 * (h[1:] + h[:-1]) * np.diff(b)))
-
-
-def _loop_numbers(h, b, i_max):
-    """(Hc, Br) of a cycle that ascends to sample i_max and then descends."""
-    def zero(x, y):
-        s = np.flatnonzero(np.sign(y[:-1]) != np.sign(y[1:]))
-        if not len(s):
-            return math.nan
-        i = s[0]
-        return float(x[i] - y[i] * (x[i + 1] - x[i]) / (y[i + 1] - y[i]))
-
-    ha, ba = h[: i_max + 1], b[: i_max + 1]
-    hd, bd = np.r_[h[i_max:], h[0]], np.r_[b[i_max:], b[0]]
-    hc = 0.5 * (zero(ha, ba) - zero(hd, bd))
-    br = 0.5 * (zero(bd, hd) - zero(ba, ha))
-    return hc, br
-
-
 def predict_loop(table: ReferenceCurves, measured: RigLoop, *, cycles: int = 4) -> LoopPrediction:
     """Trace the field of a measured symmetric loop through ``table`` until the loop is steady
     (``cycles`` cycles, starting on the major loop at the negative peak) and compare its last
@@ -233,10 +212,10 @@ def predict_loop(table: ReferenceCurves, measured: RigLoop, *, cycles: int = 4) 
     traced = traced - traced.mean()
     b_meas = b_meas - b_meas.mean()
     err = traced - b_meas
-    hc_t, br_t = _loop_numbers(h, traced, measured.i_max)
+    as_traced = dataclasses.replace(measured, b_g=traced)  # the loop numbers of RigLoop
     return LoopPrediction(
         h_amplitude_oe=measured.h_amplitude_oe, rms_g=float(np.sqrt(np.mean(err**2))),
         max_g=float(np.max(np.abs(err))), b_range_g=float(np.ptp(b_meas)),
-        area_ratio=_area(h, traced) / _area(h, b_meas), coercivity_oe=measured.coercivity_oe,
-        remanence_g=measured.remanence_g, traced_coercivity_oe=hc_t, traced_remanence_g=br_t,
-        h_oe=h, b_measured_g=b_meas, b_traced_g=traced)
+        area_ratio=as_traced.area_g_oe / measured.area_g_oe, coercivity_oe=measured.coercivity_oe,
+        remanence_g=measured.remanence_g, traced_coercivity_oe=as_traced.coercivity_oe,
+        traced_remanence_g=as_traced.remanence_g, h_oe=h, b_measured_g=b_meas, b_traced_g=traced)
