@@ -5,7 +5,8 @@
 Prints: the wall time of the report's pipeline (read, build_table, stretch), of the joint fit
 (L-BFGS from the pipeline's table, compile included), of making the held-out histories from the
 Preisach rod response, and the side-by-side traced errors on training and held-out groups
-(fitting.validation), for the joint table as fitted and with its interpolated (even) curves
+(fitting.validation; with, per group, on how many measurements the joint fit beats the pipeline,
+and where each table's largest random-history error lies), for the joint table as fitted and with its interpolated (even) curves
 rebuilt from the fitted odd ones (ge1964.reinterpolate). Float64, CPU unless JAX finds an accelerator.
 """
 
@@ -65,6 +66,9 @@ def main() -> None:
     report = joint.compare(table, fitted, {"training": train, **groups}, train=("training",),
                            note=f"B_tip = {b_tip:.0f} G; shipped held-out branch: {shipped.name}")
     print(report)
+    print("\nlargest error on the random histories, and the branch the tracer was on there:")
+    for label, t in (("pipeline", table), ("joint", fitted)):
+        print(f"  {label}: {validation.worst_sample(t, groups['random histories'])}")
     mended = ge1964.reinterpolate(fitted)
     print("\nthe joint fit's table with its interpolated curves rebuilt from the fitted neighbours "
           "(ge1964.reinterpolate):")

@@ -38,7 +38,20 @@ Penalties (squared hinges and squares, in units of B_tip; weights in :class:`Pen
   divides by their difference); for the last pair this is "the top curve above all others".
 * **prior** -- optional ridge towards the initial parameters (0 by default).
 
-Errors are reported with :func:`traced_error` and side by side with :func:`compare`.
+Errors are reported with :func:`traced_error` and side by side with :func:`compare` (pooled
+per group, and on how many of a group's measurements each table wins).
+
+What it buys, measured on the surrogate (``python benchmarks/bench_fitting.py``, against the
+Preisach rod response; ``benchmarks/study_joint_variants.py`` for the variants): pooled over each
+held-out group the joint fit of curves 1, 3, 5, 7, 9 has the lower RMS everywhere (FORCs 110.5
+against 112.5 G, descending branches 92.4 against 102.3, 20 random histories 119.7 against
+136.6) and the lower max on the FORCs and descending branches; it beats the pipeline on 16 of the
+20 random histories. It is *not* better on every measurement: the tracer's interpolation
+(eqs. 70-76) is not the material's, so every table is a compromise between histories, and a fit
+that traces the training histories better traces some others worse (by RMS, 6 of the 10
+held-out FORCs, by 0.1 to 15 %, and 4 of the 20 random histories; the largest random-history error, 468 against 443 G, lies on the
+pipeline's interpolated curve 2, which the fit keeps, where the branch's beginning moved 6 G
+across a0_2 and eq. 70 switched the curve pair: :func:`fitting.validation.worst_sample`).
 
 Units: H in Oe (the rod's applied field H_e: demagnetisation-correct ring data first, with
 :func:`fitting.ge1964.demag_correct`), B in G.
@@ -591,22 +604,32 @@ class ComparisonReport:
 
     Attributes:
         labels: names of the two tables, e.g. ("pipeline", "joint").
-        rows: tuples (group, role, measurements, max_a, rms_a, max_b, rms_b), G; role is
-            "train" or "held-out".
+        rows: tuples (group, role, measurements, max_a, rms_a, max_b, rms_b), G, pooled over
+            every measured sample of the group; role is "train" or "held-out".
+        wins: tuples (group, better_max, better_rms), the number of the group's measurements on
+            which table b's own max (RMS) error is below table a's. A group's pooled max is one
+            sample of one measurement; the count says whether a difference is systematic.
         note: free text printed under the table (e.g. what the reference of a group is).
     """
 
     labels: tuple[str, str]
     rows: tuple
+    wins: tuple = ()
     note: str = ""
 
     def __str__(self) -> str:
         a, b = self.labels
         head = (f"{'group':34s} {'role':8s} {'n':>3s}  {a + ' max':>13s} {a + ' rms':>13s}"
                 f"  {b + ' max':>11s} {b + ' rms':>11s}   (G)")
+        if self.wins:
+            head += f"   {b} better on (max, rms)"
+        wins = {w[0]: w[1:] for w in self.wins}
         lines = [head]
         for group, role, n, ma, ra, mb, rb in self.rows:
-            lines.append(f"{group:34s} {role:8s} {n:3d}  {ma:13.1f} {ra:13.1f}  {mb:11.1f} {rb:11.1f}")
+            line = f"{group:34s} {role:8s} {n:3d}  {ma:13.1f} {ra:13.1f}  {mb:11.1f} {rb:11.1f}"
+            if group in wins:
+                line += f"        {wins[group][0]:3d}, {wins[group][1]:3d} of {n}"
+            lines.append(line)
         if self.note:
             lines.append(self.note)
         return "\n".join(lines)
@@ -618,17 +641,30 @@ class ComparisonReport:
                 return r
         raise KeyError(group)
 
+    def win(self, group: str) -> tuple[int, int]:
+        """(better_max, better_rms) of ``group``: on how many of its measurements table b beats
+        table a."""
+        for w in self.wins:
+            if w[0] == group:
+                return w[1], w[2]
+        raise KeyError(group)
+
 
 def compare(table_a: ReferenceCurves, table_b: ReferenceCurves,
             groups: Mapping[str, Sequence[Measurement]], *, train: Sequence[str] = (),
             labels: tuple[str, str] = ("pipeline", "joint"), note: str = "",
             capacity: int = hystjax.DEFAULT_CAPACITY) -> ComparisonReport:
-    """:class:`ComparisonReport` of :func:`traced_error` for both tables on each group;
-    groups named in ``train`` are marked "train", the others "held-out"."""
-    rows = []
+    """:class:`ComparisonReport` of :func:`traced_error` for both tables on each group (and of
+    :func:`traced_errors`, measurement by measurement, for the win counts); groups named in
+    ``train`` are marked "train", the others "held-out"."""
+    rows, wins = [], []
     for name, ms in groups.items():
         ms = list(ms)
         ma, ra = traced_error(table_a, ms, capacity=capacity)
         mb, rb = traced_error(table_b, ms, capacity=capacity)
         rows.append((name, "train" if name in train else "held-out", len(ms), ma, ra, mb, rb))
-    return ComparisonReport(labels=tuple(labels), rows=tuple(rows), note=note)
+        ea = traced_errors(table_a, ms, capacity=capacity)
+        eb = traced_errors(table_b, ms, capacity=capacity)
+        wins.append((name, sum(y[0] < x[0] for x, y in zip(ea, eb, strict=True)),
+                     sum(y[1] < x[1] for x, y in zip(ea, eb, strict=True))))
+    return ComparisonReport(labels=tuple(labels), rows=tuple(rows), wins=tuple(wins), note=note)

@@ -12,7 +12,13 @@ histories that were never fitted:
 * **descending minor branches** -- up the major ascending branch to B / B_tip = -0.9 ... +0.9,
   then down to the lower tip (the report's Figure 4-8 test, at several levels);
 * **random histories** -- smooth random fields (a sum of sinusoids with random amplitudes and
-  phases, decaying and growing like an attitude history) inside the major loop.
+  phases, decaying and growing like an attitude history) inside the major loop; 20 by default.
+  Three were too few to judge two tables by: on the first 3 of the 20 the joint fit of the
+  surrogate was worse than the pipeline (RMS 145.8 against 145.0 G), on all 20 it is better on
+  16 of them (RMS 119.7 against 136.6 G).
+
+:func:`worst_sample` says where a table's largest error on a group lies and which reference
+curves the tracer was interpolating there (eqs. 70-73).
 
 Units: H in Oe (the rod's applied field H_e unless named ``_i``), B in G.
 """
@@ -33,10 +39,12 @@ __all__ = [
     "FORC_LEVELS",
     "MINOR_LEVELS",
     "LoopArea",
+    "WorstSample",
     "holdout_groups",
     "random_history",
     "steady_loop_areas",
     "training_measurements",
+    "worst_sample",
 ]
 
 #: Reversal levels (B / B_tip on the descending major branch) of the held-out FORCs; the
@@ -77,7 +85,7 @@ def random_history(rng: np.random.Generator, h_tip_oe: float, n: int, *, cycles:
 
 
 def holdout_groups(model: PreisachModel, *, h_m_oe: float, d_m: float = ge1964.D_M_REPORT,
-                   forc_levels=FORC_LEVELS, minor_levels=MINOR_LEVELS, n_random: int = 3,
+                   forc_levels=FORC_LEVELS, minor_levels=MINOR_LEVELS, n_random: int = 20,
                    random_samples: int = 600, samples: int = 60, seed: int = 0
                    ) -> dict[str, list[joint.Measurement]]:
     """Held-out measurements made by the known model's rod response.
@@ -182,3 +190,87 @@ def steady_loop_areas(table, model: PreisachModel, *, h_m_oe: float, d_m: float 
         out.append(LoopArea(amplitude_oe=float(frac * h_tip), true_g_oe=_area(cycle, t),
                             traced_g_oe=_area(cycle, m), max_error_g=float(np.max(np.abs(m - t)))))
     return out
+
+
+@dataclasses.dataclass(frozen=True)
+class WorstSample:
+    """The sample with a table's largest traced-B error over a set of measurements, and the
+    branch the tracer was on there (units: Oe and G).
+
+    Attributes:
+        measurement: name of the measurement; index: the sample's index in it.
+        field_oe, b_true_g, b_traced_g: the sample's field, measured (reference) B and traced B.
+        depth: stack depth J there (2: on the major loop).
+        direction: +1 ascending, -1 descending.
+        begin, end: (H, B) of the present branch's beginning and end points (stack entries J and
+            J-1).
+        curves: the 1-based (lower, upper) reference curves interpolated (eq. 70), chosen by the
+            beginning flux density s B_begin against the curves' a0.
+        k_begin, k_end: the interpolation coefficient at the beginning and end point
+            (eqs. 72, 73).
+    """
+
+    measurement: str
+    index: int
+    field_oe: float
+    b_true_g: float
+    b_traced_g: float
+    depth: int
+    direction: float
+    begin: tuple[float, float]
+    end: tuple[float, float]
+    curves: tuple[int, int]
+    k_begin: float
+    k_end: float
+
+    @property
+    def error_g(self) -> float:
+        """B_traced - B_true, G."""
+        return self.b_traced_g - self.b_true_g
+
+    def __str__(self) -> str:
+        return (f"{self.measurement}, sample {self.index}: H {self.field_oe:+.4f} Oe, B {self.b_true_g:.0f} G, "
+                f"error {self.error_g:+.1f} G; depth {self.depth}, "
+                f"{'ascending' if self.direction > 0 else 'descending'} from ({self.begin[0]:+.4f} Oe, "
+                f"{self.begin[1]:.0f} G) to ({self.end[0]:+.4f} Oe, {self.end[1]:.0f} G) between curves "
+                f"{self.curves[0]} and {self.curves[1]}, k {self.k_begin:.3f} -> {self.k_end:.3f}")
+
+
+def worst_sample(table, measurements, *, capacity: int = hystjax.DEFAULT_CAPACITY) -> WorstSample:
+    """:class:`WorstSample` of ``table`` (Oe, G) over ``measurements``
+    (:class:`fitting.joint.Measurement`): the measured sample with the largest
+    |B_traced - B|, with the tracer's state there (the history is traced up to that sample and
+    the branch is read from the stack, the curve pair and coefficients as eqs. 70, 72 and 73 of
+    :func:`hystjax.hysteresis.curve_flux_density` compute them)."""
+    best = None
+    for m in measurements:
+        b = np.asarray(hystjax.trace(table, jnp.asarray(m.fields_oe), initial_increment=m.initial_increment,
+                                     capacity=capacity).b)
+        err = np.where(m.measured, np.abs(b - np.nan_to_num(m.b_g)), -np.inf)
+        i = int(np.argmax(err))
+        if best is None or err[i] > best[0]:
+            best = (float(err[i]), m, i, float(b[i]))
+    _, m, i, b_traced = best
+    run = hystjax.trace(table, jnp.asarray(m.fields_oe[: i + 1]), initial_increment=m.initial_increment,
+                        capacity=capacity)
+    st = run.final
+    depth = int(st.depth)
+    s = float(st.direction)
+    hb, bb = float(st.stack_h[depth - 1]), float(st.stack_b[depth - 1])
+    he, be = float(st.stack_h[depth - 2]), float(st.stack_b[depth - 2])
+    c = np.asarray(table.coefficients, np.float64)
+    a0 = c[:, 0]
+    K = c.shape[0]
+    positive = (a0[: K - 1] - s * bb) > 0
+    upper = int(np.argmax(positive)) if positive.any() else K - 1
+    below_major = bool(positive.any() and upper == 0)
+    upper = 1 if below_major else upper
+    lower = upper - 1
+    x_end = s * (he - hb)
+    lo_end = np.polynomial.polynomial.polyval(x_end, c[lower])
+    up_end = np.polynomial.polynomial.polyval(x_end, c[upper])
+    k_begin = 0.0 if below_major else (s * bb - a0[lower]) / (a0[upper] - a0[lower])
+    k_end = 0.0 if below_major else ((s * be - lo_end) / (up_end - lo_end) if up_end != lo_end else k_begin)
+    return WorstSample(measurement=m.name, index=i, field_oe=float(m.fields_oe[i]), b_true_g=float(m.b_g[i]),
+                       b_traced_g=b_traced, depth=depth, direction=s, begin=(hb, bb), end=(he, be),
+                       curves=(lower + 1, upper + 1), k_begin=float(k_begin), k_end=float(k_end))

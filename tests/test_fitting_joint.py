@@ -183,6 +183,24 @@ def test_report_is_printable(fits):
     assert fits["seconds"] < 60
 
 
+def test_report_counts_wins_per_measurement(fits):
+    """The win counts are the per-measurement comparisons of traced_errors; a table never beats
+    itself."""
+    report = fits["report"]
+    groups = {"held-out FORCs (13 reversals)": [forc(r, descent_measured=True) for r in HELD_REVERSALS]}
+    ea = joint.traced_errors(fits["pipeline"], groups["held-out FORCs (13 reversals)"])
+    eb = joint.traced_errors(fits["table"], groups["held-out FORCs (13 reversals)"])
+    better_max, better_rms = report.win("held-out FORCs (13 reversals)")
+    assert better_max == sum(y[0] < x[0] for x, y in zip(ea, eb))
+    assert better_rms == sum(y[1] < x[1] for x, y in zip(ea, eb))
+    assert 0 < better_rms <= 13
+    assert f"{better_max:3d}, {better_rms:3d} of 13" in str(report)
+    same = joint.compare(fits["table"], fits["table"], groups)
+    assert same.win("held-out FORCs (13 reversals)") == (0, 0)
+    with pytest.raises(KeyError):
+        report.win("no such group")
+
+
 def test_fit_stretch_factors_short(fits):
     """With F and C free (eq. 6) on data at the table's own scale they stay near 1."""
     table, history = joint.joint_fit(fits["pipeline"], fits["train"], steps=60, fit_stretch=True)

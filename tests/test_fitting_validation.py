@@ -74,6 +74,38 @@ def test_pipeline_table_predicts_held_out_histories(loops):
     assert mx < 0.03 * b_tip and rms < 0.01 * b_tip
 
 
+def test_worst_sample_names_the_branch_the_tracer_was_on(loops):
+    """worst_sample: the largest error of the group, and the branch read from the stack agrees
+    with the tracer itself (eq. 76 from that branch gives the traced B; the curve pair brackets
+    the beginning flux density, eq. 70)."""
+    import jax.numpy as jnp
+
+    import hystjax
+    from hystjax import hysteresis
+
+    major = loops.major_ascending()
+    h_i, b_tip = float(major.h_oe[-1]), float(major.b_g[-1])
+    table = ge1964.build_table(major, loops.ascending(), h_tip_oe=h_i, b_tip_g=b_tip, d_m=D_M)
+    groups = validation.holdout_groups(MODEL, h_m_oe=h_i, d_m=D_M, forc_levels=(-0.6,), minor_levels=(),
+                                       n_random=2, random_samples=150)
+    ms = groups["FORCs across the range"] + groups["random histories"]
+    w = validation.worst_sample(table, ms)
+    assert abs(w.error_g) == pytest.approx(joint.traced_error(table, ms)[0], rel=1e-12)
+    b = hysteresis.curve_flux_density(table, w.begin[0], w.begin[1], w.end[0], w.end[1], w.direction,
+                                      w.field_oe)
+    assert float(b) == pytest.approx(w.b_traced_g, abs=1e-6)
+    a0 = np.asarray(table.coefficients)[:, 0]
+    lower, upper = w.curves
+    assert upper == lower + 1
+    assert a0[lower - 1] <= w.direction * w.begin[1] < a0[upper - 1] or lower == 1
+    k = np.array([w.k_begin, w.k_end])
+    assert np.all(np.isfinite(k))
+    assert "between curves" in str(w) and w.measurement in str(w)
+    m = next(x for x in ms if x.name == w.measurement)
+    assert w.field_oe == m.fields_oe[w.index]
+    del hystjax, jnp
+
+
 def test_pipeline_table_gives_the_energy_per_cycle_of_symmetric_loops(loops):
     """The damping depends on the area of the steady loops the rod runs. Traced through the
     surrogate pipeline table against the Preisach rod, measured ratios (benchmarks/
