@@ -9,7 +9,9 @@ response (fitting.validation.holdout_groups: 10 FORCs, 5 descending branches, 20
 histories). Printed per variant: traced-B max / RMS (G) on the training set and on each held-out
 group, and on how many of the 20 random histories the variant beats the pipeline (max, RMS).
 Then the largest random-history error of each table and the tracer's branch there
-(fitting.validation.worst_sample). Takes about 10 minutes on 2 CPU cores (--quick: 4 variants).
+(fitting.validation.worst_sample), and, curve by curve, the cosine between the training misfit's
+descent direction and the gradient of the pipeline's largest error (+1: every descent step on
+the training data raises that error). Takes about 10 minutes on 2 CPU cores (--quick: 4 variants).
 """
 
 from __future__ import annotations
@@ -102,6 +104,49 @@ def main() -> None:
     print("\nlargest random-history error and the tracer's branch there:")
     for label, t in (("pipeline", table), ("joint", shipped)):
         print(f"  {label}: {validation.worst_sample(t, groups['random histories'])}")
+    conflict(table, train, groups["random histories"])
+
+
+def conflict(table, train, randoms) -> None:
+    """Cosine, curve by curve, between the gradient of the training misfit (mean square traced-B
+    error) and that of the pipeline's largest random-history error, with respect to the
+    coefficients (in the scaled variable u = X / 2 H_tip; a0 and the top curve excluded): -1 means
+    that a descent step on the training data raises that error, to first order."""
+    import jax.numpy as jnp
+
+    worst = validation.worst_sample(table, randoms)
+    m = next(r for r in randoms if r.name == worst.measurement)
+    h_tip, b_tip = jnp.asarray(float(table.h_tip)), jnp.asarray(float(table.b_tip))
+
+    def tab(c):
+        return hystjax.ReferenceCurves(coefficients=c, h_tip=h_tip, b_tip=b_tip)
+
+    def sample_error(c):
+        b = hystjax.trace(tab(c), jnp.asarray(m.fields_oe), initial_increment=m.initial_increment).b
+        return b[worst.index] - m.b_g[worst.index]
+
+    def training_misfit(c):
+        total, count = 0.0, 0
+        for t in train:
+            b = hystjax.trace(tab(c), jnp.asarray(t.fields_oe), initial_increment=t.initial_increment).b
+            ok = jnp.asarray(t.measured)
+            total = total + jnp.sum(jnp.where(ok, b - jnp.asarray(np.nan_to_num(t.b_g)), 0.0) ** 2)
+            count += int(t.measured.sum())
+        return total / count
+
+    c0 = jnp.asarray(table.coefficients)
+    scale = (2.0 * float(table.h_tip)) ** np.arange(c0.shape[1])
+    # descending the training misfit moves along -g_train; the sample's |error| grows along
+    # sign(error) g_sample
+    g_s = np.sign(worst.error_g) * np.asarray(jax.grad(sample_error)(c0)) / scale
+    g_t = np.asarray(jax.grad(training_misfit)(c0)) / scale
+    print(f"\ngradient conflict at the pipeline's table ({worst.measurement}, sample {worst.index}): "
+          "cosine between -grad(training misfit) and grad(|error|), per curve")
+    for k in range(c0.shape[0] - 1):
+        a, b = -g_t[k, 1:], g_s[k, 1:]
+        na, nb = np.linalg.norm(a), np.linalg.norm(b)
+        if na > 0 and nb > 0:
+            print(f"  curve {k + 1:2d}: {float(a @ b) / (na * nb):+.3f}  (|grad| training {na:.3g}, sample {nb:.3g})")
 
 
 if __name__ == "__main__":

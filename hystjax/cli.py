@@ -19,6 +19,8 @@ import os
 import sys
 from pathlib import Path
 
+from ._cli_common import fail
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, like every other input error
@@ -274,10 +276,6 @@ def _simulate(args) -> int:
     from .plots import plot_angles, plot_envelope, plot_rods
     from .simulator import initial_state
 
-    def fail(message):
-        print(f"hystjax: error: {message}", file=sys.stderr)
-        return 2
-
     if args.preset not in presets.PRESETS:
         return fail(f"--preset {args.preset!r}: unknown; choose one of {', '.join(presets.PRESETS)}")
     for name in ("orbits", "dt"):
@@ -355,10 +353,6 @@ def _fit(args) -> int:
     from fitting import ge1964, readers
 
     from .curves import check_curves
-
-    def fail(message):
-        print(f"hystjax: error: {message}", file=sys.stderr)
-        return 2
 
     if args.format == "rig":
         return _fit_rig(args, fail)

@@ -16,6 +16,8 @@ import math
 import sys
 from pathlib import Path
 
+from ._cli_common import fail
+
 HELP_FIT = ("parameter to fit, NAME[=INITIAL[,LOWER,UPPER]] (empty bound: none); NAME one of "
             "rod_moment_scale, field_stretch, flux_stretch, residual_moment_x|y|z, inertia_xx|yy|zz|xy|xz|yz")
 
@@ -86,10 +88,6 @@ def run(args) -> int:
     from . import presets
     from ._files import write_text_atomic
     from .curves import read_curves_file
-
-    def fail(message):
-        print(f"hystjax: error: {message}", file=sys.stderr)
-        return 2
 
     if args.preset not in presets.PRESETS:
         return fail(f"--preset {args.preset!r}: unknown; choose one of {', '.join(presets.PRESETS)}")

@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+from ._cli_common import fail
+
 DEFAULT_CHUNK = 64
 DEFAULT_OUT = "sweep"
 
@@ -123,10 +125,6 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     """The ``sweep`` command; returns the exit status."""
-
-    def fail(message):
-        print(f"hystjax: error: {message}", file=sys.stderr)
-        return 2
 
     import jax
 

@@ -244,29 +244,18 @@ def test_results_do_not_depend_on_chunk_size_or_resume(reference, tmp_path):
     with pytest.raises(ValueError, match="--resume"):  # no silent overwrite
         sweep.run_sweep(spec(chunk=4), out, progress=False)
 
-    seen.clear()
-    resumed = sweep.run_sweep(
-        spec(chunk=4),
-        out,
-        resume=True,
-        progress=False,
-        on_chunk=lambda i, r: seen.append(i),
-        plots=False,
-    )
+    def resume():
+        seen.clear()
+        return sweep.run_sweep(spec(chunk=4), out, resume=True, progress=False,
+                               on_chunk=lambda i, r: seen.append(i), plots=False)
+
+    resumed = resume()
     assert seen == [1]  # only the missing chunk ran
     assert_same(resumed.members, reference.members)  # chunk size 4 + resume == one chunk of 6
 
     # losing a chunk file (or a crash while writing it) costs that chunk only
     (out / "chunk-000000.npz").unlink()
-    seen.clear()
-    again = sweep.run_sweep(
-        spec(chunk=4),
-        out,
-        resume=True,
-        progress=False,
-        on_chunk=lambda i, r: seen.append(i),
-        plots=False,
-    )
+    again = resume()
     assert seen == [0]
     assert_same(again.members, resumed.members, exact=True)
     assert_same(sweep.load_sweep(out).members, resumed.members, exact=True)
