@@ -518,7 +518,7 @@ class CalibrationResult:
         correlation: (n, n) correlation matrix (NaN where not identifiable).
         initial: starting values.
         cost: (evaluations,) objective 0.5 mean(r^2) at every optimiser step.
-        stages: optimisers run, e.g. ("adam", "lbfgs").
+        stages: what ran, e.g. ("adam", "lbfgs"), or ("scan", "adam", "lbfgs").
         predicted, observed, sigma_obs: (M, q) at the optimum, in the observation's unit.
         jacobian: (m, n) d predicted / d value over the observed entries.
         rms: RMS of predicted - observed over the observed entries (observation's unit).
@@ -527,6 +527,8 @@ class CalibrationResult:
         seconds: wall time including compilation.
         notes: warnings (not identifiable, stopped early).
         quantity, unit: the observable.
+        scan: ((values, cost), ...) of the scanned starting points (empty without ``scan``); the
+            optimisers started from the lowest.
     """
 
     names: tuple
@@ -547,6 +549,7 @@ class CalibrationResult:
     notes: tuple
     quantity: str
     unit: str
+    scan: tuple = ()
 
     def report(self) -> str:
         """A plain-text table of the fitted values with their 1-sigma uncertainty."""
@@ -565,6 +568,11 @@ class CalibrationResult:
             lines.append("correlations: " + ", ".join(
                 f"{self.names[i]}/{self.names[j]} {self.correlation[i, j]:+.2f}"
                 for i in range(len(self.names)) for j in range(i + 1, len(self.names))))
+        if self.scan:
+            best = min(self.scan, key=lambda vc: vc[1])
+            lines.append(f"scan of {len(self.scan)} starting points: costs {min(c for _, c in self.scan):.4g} "
+                         f"... {max(c for _, c in self.scan):.4g}, lowest at "
+                         + ", ".join(f"{k} {v:.6g}" for k, v in best[0].items()))
         lines.extend(f"note: {n}" for n in self.notes)
         return "\n".join(lines)
 
@@ -578,7 +586,34 @@ class CalibrationResult:
             "stages": list(self.stages), "predicted": f(self.predicted), "observed": f(self.observed),
             "rms": self.rms, "dof": self.dof, "derivative": self.derivative, "seconds": self.seconds,
             "notes": list(self.notes),
+            "scan": [{"values": v, "cost": c if math.isfinite(c) else None} for v, c in self.scan],
         }
+
+
+def _halton(count: int, dims: int) -> np.ndarray:
+    """The first ``count`` points (from index 1) of the Halton sequence in [0, 1)^dims."""
+    primes = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53, 59, 61, 67, 71]
+    if dims > len(primes):
+        raise ValueError(f"a scan handles at most {len(primes)} parameters, got {dims}")
+    out = np.zeros((count, dims))
+    for d in range(dims):
+        base = primes[d]
+        for i in range(count):
+            f, r, k = 1.0, 0.0, i + 1
+            while k > 0:
+                f /= base
+                r += f * (k % base)
+                k //= base
+            out[i, d] = r
+    return out
+
+
+def _scan_offsets(count: int, dims: int) -> np.ndarray:
+    """(count, dims) offsets in [-1, 1]^dims: evenly spaced for one dimension, else the
+    origin and count - 1 Halton points."""
+    if dims == 1:
+        return np.linspace(-1.0, 1.0, count)[:, None] if count > 1 else np.zeros((1, 1))
+    return np.concatenate([np.zeros((1, dims)), 2.0 * _halton(count - 1, dims) - 1.0])
 
 
 def _check_parameters(parameters: Sequence[Parameter]) -> tuple[Parameter, ...]:
@@ -656,6 +691,9 @@ def calibrate(
     tol: float = 1e-9,
     log_path: str | os.PathLike | None = None,
     progress: Callable | None = None,
+    scan: int = 0,
+    scan_span: float = 1.0,
+    scan_starts: int = 1,
 ) -> CalibrationResult:
     """Fit ``parameters`` so that the simulated envelope matches ``observations``.
 
@@ -676,6 +714,17 @@ def calibrate(
         log_path: if given, a JSON file rewritten atomically after every step with the history
             so far (an interrupted long calibration keeps its progress).
         progress: optional ``progress(stage, step, cost, values)`` callback.
+        scan: if > 0, first evaluate the cost at this many starting points and start the
+            optimisers from the best (a guard against local minima: an envelope misfit is not
+            convex in the parameters). The points lie in the box ``initial +- scan_span`` in the
+            free coordinates (log of a scale: ``scan_span`` 1 is a factor e = 2.7 either way;
+            logit of a bounded value): for one parameter evenly spaced (the initial value
+            included when ``scan`` is odd), for more a Halton sequence plus the initial value.
+            Each point costs one simulation; the costs are in ``CalibrationResult.scan``.
+        scan_span: half-width of the scanned box in the free coordinates (> 0).
+        scan_starts: run the optimisers from this many of the best scanned points and keep the
+            lowest end (the envelope misfit can have local minima closer together than the
+            scan's spacing; measured on nwl: minima at rod_moment_scale 0.70, 0.80 and 0.83).
 
     Returns:
         :class:`CalibrationResult`.
@@ -688,7 +737,12 @@ def calibrate(
         derivative = "forward" if len(parameters) <= 3 else "reverse"
     if not (secant_step > 0):
         raise ValueError(f"secant_step must be positive, got {secant_step!r}")
-    for name, v in (("adam_steps", adam_steps), ("lbfgs_steps", lbfgs_steps)):
+    if not (isinstance(scan_starts, int) and scan_starts >= 1):
+        raise ValueError(f"scan_starts must be a positive integer, got {scan_starts!r}")
+    if not (isinstance(scan_span, (int, float)) and math.isfinite(scan_span) and scan_span > 0):
+        raise ValueError(f"scan_span must be a positive number, got {scan_span!r}")
+    for name, v in (("adam_steps", adam_steps), ("lbfgs_steps", lbfgs_steps), ("scan", scan),
+                    ("scan_starts", scan_starts)):
         if not (isinstance(v, int) and v >= 0):
             raise ValueError(f"{name} must be a non-negative integer, got {v!r}")
     setup = make_setup(config, observations, sample_s=sample_s)
@@ -754,55 +808,83 @@ def calibrate(
             write_text_atomic(log_path, json.dumps({"names": names, "derivative": derivative,
                                                     "history": history}, indent=1) + "\n")
 
-    objective = _HostObjective(vg, n, None)
     notes = []
-    best = (math.inf, u0)
-    costs = []
-    u = u0.copy()
-    adam = optax.adam(learning_rate)
-    state = adam.init(jnp.asarray(u))
-    for i in range(adam_steps):
-        v, g = objective.host(u)
-        if not (math.isfinite(v) and np.all(np.isfinite(g))):
-            notes.append(f"Adam stopped at step {i}: non-finite cost or gradient")
-            break
-        costs.append(float(v))
-        if v < best[0]:
-            best = (float(v), u.copy())
-        log("adam", i, u, float(v))
-        updates, state = adam.update(jnp.asarray(g), state, jnp.asarray(u))
-        u = np.asarray(optax.apply_updates(jnp.asarray(u), updates))
-    stages = ("adam",) if adam_steps else ()
-    if lbfgs_steps:
-        v, _ = objective.host(u)
-        if math.isfinite(v) and v < best[0]:
-            best = (float(v), u.copy())
-        u = best[1].copy()
-        lbfgs_init, lbfgs_step = lbfgs_stepper(objective.fn)
-        st = lbfgs_init(jnp.asarray(u))
-        x = jnp.asarray(u)
-        previous = math.inf
-        for i in range(lbfgs_steps):
-            new, st, value = lbfgs_step(x, st)
-            value = float(value)
-            if not math.isfinite(value):
-                notes.append(f"L-BFGS stopped at step {i}: non-finite cost")
+    scanned = []
+    if scan:
+        cost_compiled = jax.jit(lambda u: cost_of(weighted_residuals(u)))
+        points = u0[None, :] + scan_span * _scan_offsets(scan, n)
+        for i, point in enumerate(points):
+            c = float(cost_compiled(jnp.asarray(point)))
+            scanned.append((phys(point), c))
+            log("scan", i, point, c)
+        finite = [i for i, (_, c) in enumerate(scanned) if math.isfinite(c)]
+        if not finite:
+            raise ValueError("every scanned starting point gave a non-finite cost: narrow scan_span "
+                             "or change the initial values")
+        order = sorted(finite, key=lambda i: scanned[i][1])
+        starts = [points[i].copy() for i in order[:scan_starts]]
+    else:
+        starts = [u0]
+
+    objective = _HostObjective(vg, n, None)
+
+    def optimise(u0):
+        """Adam, then L-BFGS, from u0: (best cost, best u), the costs, the stages."""
+        best = (math.inf, u0)
+        costs = []
+        u = u0.copy()
+        adam = optax.adam(learning_rate)
+        state = adam.init(jnp.asarray(u))
+        for i in range(adam_steps):
+            v, g = objective.host(u)
+            if not (math.isfinite(v) and np.all(np.isfinite(g))):
+                notes.append(f"Adam stopped at step {i}: non-finite cost or gradient")
                 break
-            costs.append(value)
-            if value < best[0]:
-                best = (value, np.asarray(x).copy())
-            log("lbfgs", i, np.asarray(x), value)
-            if abs(previous - value) <= tol * max(abs(value), 1e-300):
-                break
-            previous = value
-            x = new
-        vx, _ = objective.host(np.asarray(x))
-        if math.isfinite(vx) and vx < best[0]:
-            best = (float(vx), np.asarray(x).copy())
-        stages = stages + ("lbfgs",)
+            costs.append(float(v))
+            if v < best[0]:
+                best = (float(v), u.copy())
+            log("adam", i, u, float(v))
+            updates, state = adam.update(jnp.asarray(g), state, jnp.asarray(u))
+            u = np.asarray(optax.apply_updates(jnp.asarray(u), updates))
+        stages = ("adam",) if adam_steps else ()
+        if lbfgs_steps:
+            v, _ = objective.host(u)
+            if math.isfinite(v) and v < best[0]:
+                best = (float(v), u.copy())
+            u = best[1].copy()
+            lbfgs_init, lbfgs_step = lbfgs_stepper(objective.fn)
+            st = lbfgs_init(jnp.asarray(u))
+            x = jnp.asarray(u)
+            previous = math.inf
+            for i in range(lbfgs_steps):
+                new, st, value = lbfgs_step(x, st)
+                value = float(value)
+                if not math.isfinite(value):
+                    notes.append(f"L-BFGS stopped at step {i}: non-finite cost")
+                    break
+                costs.append(value)
+                if value < best[0]:
+                    best = (value, np.asarray(x).copy())
+                log("lbfgs", i, np.asarray(x), value)
+                if abs(previous - value) <= tol * max(abs(value), 1e-300):
+                    break
+                previous = value
+                x = new
+            vx, _ = objective.host(np.asarray(x))
+            if math.isfinite(vx) and vx < best[0]:
+                best = (float(vx), np.asarray(x).copy())
+            stages = stages + ("lbfgs",)
+        if not costs:
+            costs.append(float(objective.host(best[1])[0]))
+        return best, costs, stages
+
+    runs = [optimise(u) for u in starts]
+    chosen = min(range(len(runs)), key=lambda i: runs[i][0][0])
+    best, costs, stages = runs[chosen]
+    if len(runs) > 1:
+        notes.append(f"{len(runs)} local fits from the best scanned points ended at costs "
+                     + ", ".join(f"{r[0][0]:.4g}" for r in runs) + f"; kept fit {chosen + 1}")
     u_best = best[1]
-    if not costs:
-        costs.append(float(objective.host(u_best)[0]))
 
     # Gauss-Newton at the optimum, in physical units: J_x = J_u / (d value / d u)
     x_best = np.array([float(p.to_value(float(u_best[i]))) for i, p in enumerate(parameters)])
@@ -840,7 +922,7 @@ def calibrate(
         correlation=corr,
         initial={p.name: float(p.initial) for p in parameters},
         cost=np.asarray(costs),
-        stages=stages,
+        stages=(("scan",) if scanned else ()) + stages,
         predicted=pred,
         observed=observed,
         sigma_obs=sig,
@@ -852,6 +934,7 @@ def calibrate(
         notes=tuple(notes),
         quantity=observations.quantity,
         unit=observations.unit,
+        scan=tuple(scanned),
     )
 
 

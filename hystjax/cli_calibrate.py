@@ -47,6 +47,15 @@ def add_parser(sub):
     p.add_argument("--adam-steps", type=int, default=30, help="Adam steps (default 30)")
     p.add_argument("--lbfgs-steps", type=int, default=20, help="L-BFGS iterations (default 20)")
     p.add_argument("--learning-rate", type=float, default=0.05, help="Adam learning rate (default 0.05)")
+    p.add_argument("--scan", type=int, default=0, metavar="N",
+                   help="first evaluate N starting points and start from the best (a guard against "
+                        "local minima; one simulation each; default 0: none)")
+    p.add_argument("--scan-starts", type=int, default=1, metavar="K",
+                   help="run the optimisers from the K best scanned points and keep the lowest "
+                        "(default 1)")
+    p.add_argument("--scan-span", type=float, default=1.0,
+                   help="half-width of the scanned box in free coordinates (log of a scale: 1 is a "
+                        "factor e either way; default 1)")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (default ./out)")
     return p
 
@@ -91,13 +100,15 @@ def run(args) -> int:
 
     if args.preset not in presets.PRESETS:
         return fail(f"--preset {args.preset!r}: unknown; choose one of {', '.join(presets.PRESETS)}")
-    for name in ("dt", "sample", "secant_step", "learning_rate"):
+    for name in ("dt", "sample", "secant_step", "learning_rate", "scan_span"):
         value = getattr(args, name)
         if value is not None and not (math.isfinite(value) and value > 0):
             return fail(f"--{name.replace('_', '-')} {value!r}: must be a positive number")
-    for name in ("adam_steps", "lbfgs_steps"):
+    for name in ("adam_steps", "lbfgs_steps", "scan"):
         if getattr(args, name) < 0:
             return fail(f"--{name.replace('_', '-')} {getattr(args, name)}: must not be negative")
+    if args.scan_starts < 1:
+        return fail(f"--scan-starts {args.scan_starts}: must be at least 1")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         return fail(f"--out {out}: exists and is not a folder")
@@ -147,7 +158,9 @@ def run(args) -> int:
                                adam_steps=args.adam_steps, learning_rate=args.learning_rate,
                                lbfgs_steps=args.lbfgs_steps, derivative=args.derivative,
                                secant_step=args.secant_step, sample_s=args.sample,
-                               log_path=out / "calibration-log.json", progress=show)
+                               log_path=out / "calibration-log.json", progress=show,
+                               scan=args.scan, scan_span=args.scan_span,
+                               scan_starts=args.scan_starts)
     except ValueError as exc:
         return fail(str(exc))
     summary = {"preset": args.preset, "observations": str(args.observations),

@@ -57,6 +57,47 @@ def test_calibration_recovers_known_rod_scale_and_residual_moment():
     assert abs(res.correlation[0, 1]) < 0.9 and res.correlation[0, 0] == pytest.approx(1.0)
 
 
+def test_scan_escapes_the_local_minimum_a_plain_fit_stops_in():
+    """nwl over 3 orbits only (12 quarter-orbit maxima, 0.2 deg noise, truth 0.7): the misfit of
+    rod_moment_scale has local minima (measured: 0.70, 0.80, 0.83). Adam + L-BFGS from 1 stops in
+    the one at 0.833; a 7-point scan (factor e either way) with the optimisers run from its two
+    best points finds 0.7006 +/- 0.018."""
+    params, config, initial, interval = _nwl_problem()
+    truth = {"rod_moment_scale": 0.7}
+    probe = cal.Observations("off_vertical", interval, np.arange(12), np.ones((12, 1)))
+    setup = cal.make_setup(config, probe, sample_s=60.0)
+    clean = np.asarray(jax.jit(lambda v: cal.predict(v, params, initial, setup, probe.segment))(truth))
+    noisy = clean + np.random.default_rng(0).normal(0.0, 0.2, clean.shape)
+    obs = cal.Observations("off_vertical", interval, probe.segment, noisy, 0.2, "synthetic")
+    specs = [cal.parameter(params, "rod_moment_scale")]
+    kw = {"adam_steps": 5, "learning_rate": 0.1, "lbfgs_steps": 15, "sample_s": 60.0, "tol": 1e-7}
+    plain = cal.calibrate(params, config, initial, obs, specs, **kw)
+    assert plain.values["rod_moment_scale"] > 0.78  # the local minimum, 0.833
+    res = cal.calibrate(params, config, initial, obs, specs, scan=7, scan_starts=2, **kw)
+    print("\n" + res.report())
+    assert res.stages == ("scan", "adam", "lbfgs")
+    assert len(res.scan) == 7 and res.scan[3][0]["rod_moment_scale"] == pytest.approx(1.0)  # the initial
+    scanned = sorted(v["rod_moment_scale"] for v, _ in res.scan)
+    assert scanned[0] == pytest.approx(math.exp(-1.0)) and scanned[-1] == pytest.approx(math.exp(1.0))
+    assert res.values["rod_moment_scale"] == pytest.approx(0.7, rel=0.02)
+    assert res.cost.min() < plain.cost.min()
+    assert any("2 local fits" in n for n in res.notes)
+    assert res.to_dict()["scan"][3]["cost"] == pytest.approx(res.scan[3][1])
+
+
+def test_scan_offsets_cover_the_box():
+    one = cal._scan_offsets(5, 1)
+    np.testing.assert_allclose(one[:, 0], [-1.0, -0.5, 0.0, 0.5, 1.0])
+    many = cal._scan_offsets(33, 3)
+    assert many.shape == (33, 3) and np.all(many[0] == 0) and np.all(np.abs(many) < 1)
+    # a low-discrepancy fill: every octant of the box holds some of the 32 Halton points
+    octants = {tuple(row) for row in (many[1:] > 0).astype(int)}
+    assert len(octants) == 8
+    with pytest.raises(ValueError, match="scan_starts"):
+        cal.calibrate(*NWL[:3], cal.Observations("off_vertical", 600.0, np.arange(2), np.ones((2, 1))),
+                      [cal.parameter(NWL[0], "rod_moment_scale")], scan=3, scan_starts=0)
+
+
 def test_parameter_maps_act_on_the_traced_loop():
     params, _, _, _ = presets.build(presets.get("quetzal1"))  # whatever table the preset names
     table = params.spacecraft.curves
@@ -155,10 +196,11 @@ def test_cli_calibrate_runs_and_reports(tmp_path, capsys):
     out = tmp_path / "out"
     code = main(["calibrate", str(obs), "--preset", "nwl", "--dt", "60", "--sample", "120",
                  "--fit", "rod_moment_scale=0.8", "--adam-steps", "2", "--lbfgs-steps", "2",
-                 "--out", str(out)])
+                 "--scan", "3", "--scan-starts", "2", "--out", str(out)])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert "rod_moment_scale" in captured.out and "1-sigma" in captured.out
+    assert "scan of 3 starting points" in captured.out and "2 local fits" in captured.out
     summary = json.loads((out / "calibration.json").read_text())
     assert summary["names"] == ["rod_moment_scale"] and summary["values"]["rod_moment_scale"] > 0
     assert len(json.loads((out / "calibration-log.json").read_text())["history"]) >= 2
@@ -174,6 +216,9 @@ def test_cli_calibrate_runs_and_reports(tmp_path, capsys):
     (["--fit", "rod_moment_scale", "--dt", "7"], "not a whole number of steps"),
     (["--fit", "rod_moment_scale", "--dt", "-1"], "--dt -1.0: must be a positive number"),
     (["--fit", "rod_moment_scale", "--rates", "1,2"], "--rates '1,2': expected three"),
+    (["--fit", "rod_moment_scale", "--scan", "-3"], "--scan -3: must not be negative"),
+    (["--fit", "rod_moment_scale", "--scan-starts", "0"], "--scan-starts 0: must be at least 1"),
+    (["--fit", "rod_moment_scale", "--scan-span", "0"], "--scan-span 0.0: must be a positive number"),
 ])
 def test_cli_calibrate_bad_input_exits_2_with_one_line(tmp_path, capsys, args, match):
     obs = tmp_path / "obs.csv"
