@@ -243,15 +243,19 @@ def traced_errors(table: ReferenceCurves, measurements: Sequence[Measurement], *
     return out
 
 
+def _pooled(errors, counts) -> tuple[float, float]:
+    """Pool per-measurement (max, RMS) over their ``counts`` measured samples."""
+    return (max(e[0] for e in errors),
+            math.sqrt(sum(n * e[1] ** 2 for e, n in zip(errors, counts, strict=True)) / sum(counts)))
+
+
 def traced_error(table: ReferenceCurves, measurements: Sequence[Measurement], *,
                  capacity: int = hystjax.DEFAULT_CAPACITY) -> tuple[float, float]:
     """(max |B_traced - B| in G, RMS in G) pooled over every measured sample of every
     measurement, tracing each history with :func:`hystjax.trace`."""
     measurements = list(measurements)
-    h, b, w, inc = _pad(measurements)
-    traced = np.asarray(_trace_padded(table, h, inc, capacity=capacity))
-    err = (traced - np.asarray(b))[np.asarray(w) > 0]
-    return float(np.max(np.abs(err))), float(np.sqrt(np.mean(err**2)))
+    return _pooled(traced_errors(table, measurements, capacity=capacity),
+                   [int(np.count_nonzero(m.measured)) for m in measurements])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -654,17 +658,18 @@ def compare(table_a: ReferenceCurves, table_b: ReferenceCurves,
             groups: Mapping[str, Sequence[Measurement]], *, train: Sequence[str] = (),
             labels: tuple[str, str] = ("pipeline", "joint"), note: str = "",
             capacity: int = hystjax.DEFAULT_CAPACITY) -> ComparisonReport:
-    """:class:`ComparisonReport` of :func:`traced_error` for both tables on each group (and of
-    :func:`traced_errors`, measurement by measurement, for the win counts); groups named in
-    ``train`` are marked "train", the others "held-out"."""
+    """:class:`ComparisonReport` of both tables on each group: the errors of
+    :func:`traced_errors`, measurement by measurement (for the win counts), and pooled over the
+    group's measured samples as :func:`traced_error` gives them; groups named in ``train`` are
+    marked "train", the others "held-out"."""
     rows, wins = [], []
     for name, ms in groups.items():
         ms = list(ms)
-        ma, ra = traced_error(table_a, ms, capacity=capacity)
-        mb, rb = traced_error(table_b, ms, capacity=capacity)
-        rows.append((name, "train" if name in train else "held-out", len(ms), ma, ra, mb, rb))
+        counts = [int(np.count_nonzero(m.measured)) for m in ms]
         ea = traced_errors(table_a, ms, capacity=capacity)
         eb = traced_errors(table_b, ms, capacity=capacity)
+        rows.append((name, "train" if name in train else "held-out", len(ms),
+                     *_pooled(ea, counts), *_pooled(eb, counts)))
         wins.append((name, sum(y[0] < x[0] for x, y in zip(ea, eb, strict=True)),
                      sum(y[1] < x[1] for x, y in zip(ea, eb, strict=True))))
     return ComparisonReport(labels=tuple(labels), rows=tuple(rows), wins=tuple(wins), note=note)

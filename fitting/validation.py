@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import hystjax
+from hystjax import hysteresis
 
 from . import ge1964, joint
 from .surrogate import PreisachModel
@@ -240,8 +241,8 @@ def worst_sample(table, measurements, *, capacity: int = hystjax.DEFAULT_CAPACIT
     """:class:`WorstSample` of ``table`` (Oe, G) over ``measurements``
     (:class:`fitting.joint.Measurement`): the measured sample with the largest
     |B_traced - B|, with the tracer's state there (the history is traced up to that sample and
-    the branch is read from the stack, the curve pair and coefficients as eqs. 70, 72 and 73 of
-    :func:`hystjax.hysteresis.curve_flux_density` compute them)."""
+    the branch is read from the stack, the curve pair and coefficients from
+    :func:`hystjax.hysteresis.interpolation_pair`, eqs. 70, 72 and 73)."""
     best = None
     for m in measurements:
         b = np.asarray(hystjax.trace(table, jnp.asarray(m.fields_oe), initial_increment=m.initial_increment,
@@ -258,19 +259,8 @@ def worst_sample(table, measurements, *, capacity: int = hystjax.DEFAULT_CAPACIT
     s = float(st.direction)
     hb, bb = float(st.stack_h[depth - 1]), float(st.stack_b[depth - 1])
     he, be = float(st.stack_h[depth - 2]), float(st.stack_b[depth - 2])
-    c = np.asarray(table.coefficients, np.float64)
-    a0 = c[:, 0]
-    K = c.shape[0]
-    positive = (a0[: K - 1] - s * bb) > 0
-    upper = int(np.argmax(positive)) if positive.any() else K - 1
-    below_major = bool(positive.any() and upper == 0)
-    upper = 1 if below_major else upper
-    lower = upper - 1
-    x_end = s * (he - hb)
-    lo_end = np.polynomial.polynomial.polyval(x_end, c[lower])
-    up_end = np.polynomial.polynomial.polyval(x_end, c[upper])
-    k_begin = 0.0 if below_major else (s * bb - a0[lower]) / (a0[upper] - a0[lower])
-    k_end = 0.0 if below_major else ((s * be - lo_end) / (up_end - lo_end) if up_end != lo_end else k_begin)
+    lower, upper, k_begin, k_end = hysteresis.interpolation_pair(table, hb, bb, he, be, s)
     return WorstSample(measurement=m.name, index=i, field_oe=float(m.fields_oe[i]), b_true_g=float(m.b_g[i]),
                        b_traced_g=b_traced, depth=depth, direction=s, begin=(hb, bb), end=(he, be),
-                       curves=(lower + 1, upper + 1), k_begin=float(k_begin), k_end=float(k_end))
+                       curves=(int(lower) + 1, int(upper) + 1), k_begin=float(k_begin),
+                       k_end=float(k_end))

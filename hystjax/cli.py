@@ -157,11 +157,9 @@ def main(argv: list[str] | None = None) -> int:
 
             return run_calibrate(args)
     except (CurvesFileError, FieldFileError, LoopFileError) as exc:
-        print(f"hystjax: error: {exc}", file=sys.stderr)
-        return 2
+        return fail(str(exc))
     except OSError as exc:
-        print(f"hystjax: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
+        return fail(f"{exc.filename or ''}: {exc.strerror or exc}")
     except KeyboardInterrupt:
         return 130
     raise AssertionError(args.command)
@@ -195,24 +193,20 @@ def _trace(args) -> int:
 
     capacity = DEFAULT_CAPACITY if args.capacity is None else args.capacity
     if capacity < 4:
-        print(f"hystjax: error: --capacity must be at least 4, got {capacity}", file=sys.stderr)
-        return 2
+        return fail(f"--capacity must be at least 4, got {capacity}")
     for path, what in ((args.output, "-o"), (args.plot, "--plot")):
         if not path:
             continue
         if not Path(path).resolve().parent.is_dir():
-            print(f"hystjax: error: {what} {path}: folder does not exist", file=sys.stderr)
-            return 2
+            return fail(f"{what} {path}: folder does not exist")
         if Path(path).is_dir():
-            print(f"hystjax: error: {what} {path}: is a folder, expected a file name", file=sys.stderr)
-            return 2
+            return fail(f"{what} {path}: is a folder, expected a file name")
     if args.plot:
         formats = _plot_formats()
         suffix = Path(args.plot).suffix.lower().lstrip(".")
         if suffix not in formats:
-            print(f"hystjax: error: --plot {args.plot}: unknown image type {suffix!r}; use one of "
-                  + ", ".join(sorted(formats)), file=sys.stderr)
-            return 2
+            return fail(f"--plot {args.plot}: unknown image type {suffix!r}; use one of "
+                        + ", ".join(sorted(formats)))
     doc = read_curves_file(args.curves)
     fields = read_field_csv(args.field, "H", min_rows=2)
     fields_oe = units.h_to_oe(fields, doc.h_unit)

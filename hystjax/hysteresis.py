@@ -126,19 +126,20 @@ def _safe_divide(num, den, fallback):
     return jnp.where(ok, num / jnp.where(ok, den, 1.0), fallback)
 
 
-def curve_flux_density(curves: ReferenceCurves, h_begin, b_begin, h_end, b_end, direction, h):
-    """Flux density (G) on the curve from (h_begin, b_begin) to (h_end, b_end) at field h,
-    eqs. (69)-(76).
+def interpolation_pair(curves: ReferenceCurves, h_begin, b_begin, h_end, b_end, direction):
+    """The two reference curves a branch interpolates between and its interpolation coefficient
+    at both ends, eqs. (69)-(73).
 
     Args:
         curves: the reference-curve table (Oe, G).
-        h_begin, b_begin: beginning point of the present curve (stack entry J), Oe and G.
-        h_end, b_end: end point (stack entry J-1, the last prior reversal point), Oe and G.
+        h_begin, b_begin: beginning point of the branch (stack entry J), Oe and G.
+        h_end, b_end: end point (stack entry J-1), Oe and G.
         direction: D-A index s (+1 ascending, -1 descending).
-        h: field, Oe.
 
-    The curve passes exactly through both end points: B = b_begin at h = h_begin (X = 0) and
-    B = b_end at h = h_end (X = H_E), by construction of eqs. (72), (73) and (75).
+    Returns:
+        (lower, upper, k_begin, k_end): 0-based rows of the lower and upper curve (upper =
+        lower + 1) and the dimensionless coefficients of eqs. (72) and (73); a beginning below
+        curve 1 gives curves 1 and 2 with both coefficients 0 (text after eq. 71).
     """
     s = direction
     coeffs = curves.coefficients
@@ -156,23 +157,42 @@ def curve_flux_density(curves: ReferenceCurves, h_begin, b_begin, h_end, b_end, 
     below_major = any_positive & (upper == 0)
     upper = jnp.where(below_major, 1, upper)
     lower = upper - 1
-    c_lo = coeffs[lower]
-    c_up = coeffs[upper]
     # eq. (72): interpolation coefficient at the beginning point.
     k_begin = _safe_divide(sb_begin - a0[lower], a0[upper] - a0[lower], 0.0)
     # eq. (73): at the end point, from the two reference curves evaluated over the range.
-    lo_end = polyval(c_lo, h_range)
-    up_end = polyval(c_up, h_range)
+    lo_end = polyval(coeffs[lower], h_range)
+    up_end = polyval(coeffs[upper], h_range)
     k_end = _safe_divide(s * b_end - lo_end, up_end - lo_end, k_begin)
     k_begin = jnp.where(below_major, 0.0, k_begin)
     k_end = jnp.where(below_major, 0.0, k_end)
+    return lower, upper, k_begin, k_end
+
+
+def curve_flux_density(curves: ReferenceCurves, h_begin, b_begin, h_end, b_end, direction, h):
+    """Flux density (G) on the curve from (h_begin, b_begin) to (h_end, b_end) at field h,
+    eqs. (69)-(76).
+
+    Args:
+        curves: the reference-curve table (Oe, G).
+        h_begin, b_begin: beginning point of the present curve (stack entry J), Oe and G.
+        h_end, b_end: end point (stack entry J-1, the last prior reversal point), Oe and G.
+        direction: D-A index s (+1 ascending, -1 descending).
+        h: field, Oe.
+
+    The curve passes exactly through both end points: B = b_begin at h = h_begin (X = 0) and
+    B = b_end at h = h_end (X = H_E), by construction of eqs. (72), (73) and (75).
+    """
+    s = direction
+    lower, upper, k_begin, k_end = interpolation_pair(curves, h_begin, b_begin, h_end, b_end, s)
+    h_range = s * (h_end - h_begin)
     # eq. (71): argument, never taken below 0 (beyond-tip policy).
     x = jnp.maximum(s * (h - h_begin), 0.0)
     # eq. (75): parabolically sliding interpolation coefficient.
     frac = _safe_divide(x, h_range, 0.0)
     k = k_begin + (k_end - k_begin) * frac**2
     # eq. (76).
-    return s * (k * polyval(c_up, x) + (1.0 - k) * polyval(c_lo, x))
+    coeffs = curves.coefficients
+    return s * (k * polyval(coeffs[upper], x) + (1.0 - k) * polyval(coeffs[lower], x))
 
 
 def _present_flux_density(curves, stack_h, stack_b, depth, direction, h):

@@ -6,11 +6,8 @@ with the matplotlib Agg backend; no Jupyter needed.
 
 from __future__ import annotations
 
-
-import pytest
-
 import notebook_runner
-
+import pytest
 
 
 def test_notebook_is_nbformat_4():

@@ -194,6 +194,11 @@ def test_report_counts_wins_per_measurement(fits):
     assert better_max == sum(y[0] < x[0] for x, y in zip(ea, eb))
     assert better_rms == sum(y[1] < x[1] for x, y in zip(ea, eb))
     assert 0 < better_rms <= 13
+    # the pooled row is traced_error's, derived from the same per-measurement traces
+    row = report.row("held-out FORCs (13 reversals)")
+    for table, (mx, rms) in ((fits["pipeline"], row[3:5]), (fits["table"], row[5:7])):
+        ref = joint.traced_error(table, groups["held-out FORCs (13 reversals)"])
+        assert mx == pytest.approx(ref[0], rel=1e-12) and rms == pytest.approx(ref[1], rel=1e-12)
     assert f"{better_max:3d}, {better_rms:3d} of 13" in str(report)
     same = joint.compare(fits["table"], fits["table"], groups)
     assert same.win("held-out FORCs (13 reversals)") == (0, 0)
