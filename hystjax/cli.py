@@ -70,40 +70,9 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--out", default="out", metavar="DIR", help="output folder (default ./out)")
     m.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    f = sub.add_parser(
-        "fit",
-        help="fit a reference-curve table to measured B-H loops (the GE 1964 pipeline)",
-        description="Fit the 11-curve table of the GE report (section 4.3.1) to a major ascending "
-        "branch and ascending curves that start on the descending branch, and write it as JSON.",
-    )
-    f.add_argument("inputs", nargs="+", metavar="INPUT", help="data files")
-    f.add_argument("--out", required=True, metavar="CURVES.json", help="table to write")
-    f.add_argument("--format", choices=["long", "wpd", "rig"], default="long",
-                   help="long CSV (curve,kind,H,B), WebPlotDigitizer export, or rig recording")
-    f.add_argument("--h-unit", choices=["Oe", "A/m"], help="unit of H in the inputs")
-    f.add_argument("--b-unit", choices=["G", "kG", "T"], help="unit of B in the inputs")
-    f.add_argument("--demag", type=float, metavar="D_M",
-                   help="the inputs are ring-sample data in H_i: correct to H_e = H_i + D_M B "
-                   "(D_M in Oe/G; the report's rods: 1.5e-5)")
-    f.add_argument("--stretch", default="none", metavar="none|auto|F",
-                   help="stretch the table by eq. 6 along the report's magnetization parabola "
-                   "(Table 4-1): auto = the report's F = 1.15; a number = that F. Only for data "
-                   "whose major loop is the report's 8 kG, 0.405 Oe loop")
-    f.add_argument("--magnetization-curve", metavar="H:B,H:B,H:B[,...]",
-                   help="for --stretch with another material: loop tips (H_e in Oe : B in kG) of "
-                   "its magnetization curve, at least three, ordered by B; the parabola of eq. 3 "
-                   "goes through the last three (default: the report's Table 4-1, printed "
-                   "parabola)")
-    f.add_argument("--degree", type=int, default=7, help="polynomial degree (default 7)")
-    f.add_argument("--joint", action="store_true",
-                   help="then refine all coefficients jointly with optax through the tracing "
-                   "model, so the traced B of every measured branch matches the data")
-    f.add_argument("--joint-steps", type=int, default=200,
-                   help="L-BFGS steps of --joint, from the pipeline's table (default 200)")
-    f.add_argument("--plot", metavar="FIT.png", help="plot data, fitted curves and residuals")
-    f.add_argument("--rx-ohm", type=float, metavar="OHM",
-                   help="--format rig: the drive's series (measuring) resistor, ohm (default: "
-                   "from the USST-RADSAT folder name)")
+    from .cli_fit import add_parser as add_fit_parser
+
+    add_fit_parser(sub)
 
     c = sub.add_parser(
         "check",
@@ -147,7 +116,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "simulate":
             return _simulate(args)
         if args.command == "fit":
-            return _fit(args)
+            from .cli_fit import run as run_fit
+
+            return run_fit(args)
         if args.command == "sweep":
             from .cli_sweep import run as run_sweep
 
@@ -259,7 +230,6 @@ def _plot_trace(path, h, b, depth, h_unit, b_unit, title):
 
 
 def _simulate(args) -> int:
-    import math
     import time
     import warnings
 
@@ -339,228 +309,6 @@ def _simulate(args) -> int:
     for w in caught:
         print(f"hystjax: warning: {w.message}", file=sys.stderr)
     return 0
-
-
-def _fit(args) -> int:
-    import numpy as np
-
-    from fitting import ge1964, readers
-
-    from .curves import check_curves
-
-    if args.format == "rig":
-        return _fit_rig(args, fail)
-    if args.rx_ohm is not None:
-        return fail("--rx-ohm is for --format rig")
-    if args.format == "wpd" and (args.h_unit is None or args.b_unit is None):
-        return fail("--format wpd: give --h-unit and --b-unit (a WebPlotDigitizer export has no units)")
-    if args.demag is not None and not (math.isfinite(args.demag) and args.demag >= 0):
-        return fail(f"--demag {args.demag!r}: must be a non-negative number of Oe per G")
-    if not 2 <= args.degree <= 12:
-        return fail(f"--degree {args.degree}: must be between 2 and 12")
-    if args.joint_steps < 1:
-        return fail(f"--joint-steps {args.joint_steps}: must be at least 1")
-    if args.stretch not in ("none", "auto"):
-        try:
-            flux = float(args.stretch)
-        except ValueError:
-            return fail(f"--stretch {args.stretch!r}: expected none, auto or a positive number")
-        if not (math.isfinite(flux) and flux > 0):
-            return fail(f"--stretch {args.stretch!r}: the flux factor must be positive")
-    parabola = ge1964.PRINTED_PARABOLA
-    if args.magnetization_curve is not None:
-        if args.stretch == "none":
-            return fail("--magnetization-curve is used only with --stretch auto or a flux factor")
-        try:
-            tips = [tuple(float(x) for x in item.split(":")) for item in args.magnetization_curve.split(",")]
-        except ValueError:
-            tips = []
-        if len(tips) < 3 or any(len(t) != 2 or not all(math.isfinite(v) and v > 0 for v in t) for t in tips):
-            return fail(f"--magnetization-curve {args.magnetization_curve!r}: expected at least three "
-                        "positive H:B pairs (H_e in Oe, B in kG), e.g. 0.14:4,0.202:6,0.405:8")
-        if any(b1 >= b2 or h1 >= h2 for (h1, b1), (h2, b2) in zip(tips, tips[1:])):
-            return fail(f"--magnetization-curve {args.magnetization_curve!r}: H and B must both "
-                        "increase from pair to pair")
-        parabola = ge1964.magnetization_parabola(tips)
-    out = Path(args.out)
-    if not out.resolve().parent.is_dir() or out.is_dir():
-        return fail(f"--out {out}: not a file in an existing folder")
-
-    branches = []
-    for path in args.inputs:
-        if args.format == "long":
-            loops = readers.read_long_csv(path, h_unit=args.h_unit, b_unit=args.b_unit)
-        else:
-            loops = readers.read_wpd_csv(path, h_unit=args.h_unit, b_unit=args.b_unit)
-        print(loops.report, file=sys.stderr)
-        branches.extend(loops.branches)
-    major = [b for b in branches if b.kind == "major-ascending"]
-    rising = [b for b in branches if b.kind == "ascending"]
-    if len(major) != 1:
-        return fail(f"{', '.join(args.inputs)}: need exactly one major-ascending branch, found {len(major)}")
-    if not rising:
-        return fail(f"{', '.join(args.inputs)}: need at least one ascending curve that starts on "
-                    "the descending branch")
-    major = major[0]
-    rising.sort(key=lambda br: float(br.b_g[0]))  # table order: by beginning flux density
-    i_tip = int(np.argmax(major.h_oe))
-    h_tip, b_tip = float(major.h_oe[i_tip]), float(major.b_g[i_tip])
-    table = ge1964.build_table(major, rising, degree=args.degree, h_tip_oe=h_tip, b_tip_g=b_tip,
-                               d_m=args.demag)
-    report = ge1964.residual_report([major, *rising], table, d_m=args.demag,
-                                    curve_numbers=(1, *range(3, 3 + 2 * len(rising), 2)))
-    joint_note = ""
-    if args.joint:
-        from fitting import joint
-
-        dm = 0.0 if args.demag is None else args.demag
-        he = lambda br: ge1964.demag_correct(br.h_oe, br.b_g, dm)  # noqa: E731
-        ms = [joint.major_branch_measurement(he(major), major.b_g, name=major.name)]
-        for br in rising:
-            h = he(br)
-            ms.append(joint.forc_measurement(h[0], h, br.b_g, float(table.h_tip), name=br.name))
-        before = joint.traced_error(table, ms)
-        odd = tuple(range(1, 2 * len(rising) + 2, 2))  # the curves that stand for measured branches
-        table, history = joint.joint_fit(table, ms, steps=0, lbfgs_steps=args.joint_steps,
-                                         fit_curves=odd)
-        after = joint.traced_error(table, ms)
-        joint_note = (f"joint fit (fitting.joint, {args.joint_steps} L-BFGS steps, curves "
-                      f"{', '.join(map(str, odd))}) of the traced "
-                      f"branches: max/RMS {before[0]:.1f}/{before[1]:.1f} G -> {after[0]:.1f}/{after[1]:.1f} G")
-        print(joint_note)
-    stretch = None
-    if args.stretch != "none":
-        he_tip = float(table.h_tip)
-        b_tip_kg = float(table.b_tip) / 1e3
-        on_curve = float(ge1964.parabola_field(b_tip_kg, parabola))
-        if abs(on_curve - he_tip) > 0.1 * he_tip:
-            source = ("the report's magnetization parabola (Table 4-1, its 8 kG, 0.405 Oe loop)"
-                      if args.magnetization_curve is None else "the --magnetization-curve parabola")
-            return fail(f"--stretch {args.stretch}: this major loop's tip ({b_tip_kg * 1e3:.0f} G, "
-                        f"{he_tip:.4g} Oe) is not on {source}, which gives {on_curve:.4g} Oe at "
-                        f"{b_tip_kg * 1e3:.0f} G; give the material's own --magnetization-curve")
-        flux = 1.15 if args.stretch == "auto" else float(args.stretch)
-        stretch = ge1964.stretch_factors(flux, b_tip_kg=b_tip_kg, h_tip_oe=he_tip, parabola=parabola)
-        table = ge1964.stretch(table, stretch.flux_factor, stretch.c)
-    inputs = f"{args.format} file(s) {', '.join(str(p) for p in args.inputs)}"
-    ge1964.save(out, table, inputs=inputs, degree=args.degree, d_m=args.demag, stretch=stretch,
-                extra=joint_note)
-    print(report)
-    print(f"wrote {out}: {table.coefficients.shape[0]} curves, tip {float(table.h_tip):.6g} Oe, "
-          f"{float(table.b_tip):.6g} G")
-    for finding in check_curves(table):
-        print(f"hystjax: warning: {out}: {finding}", file=sys.stderr)
-    if args.plot:
-        _plot_fit(args.plot, table, major, rising, args.demag, stretch)
-    return 0
-
-
-def _fit_rig(args, fail) -> int:
-    """``hystjax fit --format rig``: rig recordings of the rod's major loop -> a Preisach model
-    in the applied field -> generated reversal curves -> the GE table (fitting.rig)."""
-    import numpy as np
-
-    from fitting import ge1964, readers, rig
-
-    from .curves import check_curves
-
-    for flag, value, default in (("--demag", args.demag, None), ("--stretch", args.stretch, "none"),
-                                 ("--joint", args.joint, False), ("--h-unit", args.h_unit, None),
-                                 ("--b-unit", args.b_unit, None)):
-        if value != default:
-            return fail(f"{flag} does not apply to --format rig: a rig records the rod's apparent "
-                        "loop in the applied field, in Oe and G")
-    if args.rx_ohm is not None and not (math.isfinite(args.rx_ohm) and args.rx_ohm > 0):
-        return fail(f"--rx-ohm {args.rx_ohm!r}: must be a positive resistance in ohm")
-    if not 2 <= args.degree <= 12:
-        return fail(f"--degree {args.degree}: must be between 2 and 12")
-    out = Path(args.out)
-    if not out.resolve().parent.is_dir() or out.is_dir():
-        return fail(f"--out {out}: not a file in an existing folder")
-    loops = []
-    for path in args.inputs:
-        rx = args.rx_ohm
-        if rx is None:
-            if Path(path).parent.name not in readers.USST_RX_OHM:
-                return fail(f"{path}: the drive's series resistor is not known for folder "
-                            f"{Path(path).parent.name!r}: give --rx-ohm")
-            rx = readers.usst_rx_ohm(path)
-        loops.append(readers.read_rig_csv(path, rx_ohm=rx))
-    for loop in loops:
-        print(f"{loop.source}: {loop.frequency_hz:.3g} Hz, {loop.n_cycles} cycles, amplitude "
-              f"{loop.h_amplitude_oe:.4g} Oe, Hc {loop.coercivity_oe:.4g} Oe, Br {loop.remanence_g:.4g} G, "
-              f"area {loop.area_g_oe:.4g} G Oe", file=sys.stderr)
-    try:
-        table, fit = rig.rig_table(loops, degree=args.degree)
-    except ValueError as exc:
-        return fail(f"{', '.join(args.inputs)}: {exc}")
-    p = fit.params
-    note = (f"Preisach model in the applied field fitted to {len(loops)} rig loop(s) (fitting.rig): "
-            f"w_irr {p.w_irr_g:.5g} G, Hc median {p.hc_median_oe:.4g} Oe, sigma_ln {p.sigma_ln:.4g}, "
-            f"sigma_u {p.sigma_u_oe:.4g} Oe, mu_i {p.mu_i:.5g}, B_s {p.b_s_g:.5g} G; loop misfit "
-            f"RMS {fit.rms_g:.1f} G, max {fit.max_g:.1f} G; reversal curves generated by the model "
-            "(the rig records only the major loop)")
-    ge1964.save(out, table, inputs=f"rig recording(s) {', '.join(str(x) for x in args.inputs)}",
-                degree=args.degree, extra=note)
-    print(note)
-    print(f"{'recording':40s} {'amplitude':>10s} {'B RMS err':>10s} {'B max err':>10s} {'area traced/measured':>21s}")
-    for loop in loops:
-        pred = rig.predict_loop(table, loop)
-        print(f"{Path(loop.source).name:40s} {pred.h_amplitude_oe:9.4g}  {pred.rms_g:9.1f}  "
-              f"{pred.max_g:9.1f}  {pred.area_ratio:20.3f}")
-    print(f"wrote {out}: {table.coefficients.shape[0]} curves, tip {float(table.h_tip):.6g} Oe, "
-          f"{float(table.b_tip):.6g} G")
-    for finding in check_curves(table):
-        print(f"hystjax: warning: {out}: {finding}", file=sys.stderr)
-    if args.plot:
-        from .plots import new_figure, save_figure
-
-        fig, ax = new_figure(figsize=(7.5, 5.0))
-        for loop in loops:
-            pred = rig.predict_loop(table, loop)
-            line, = ax.plot(pred.h_oe, pred.b_measured_g, ".", ms=2, label=f"{Path(loop.source).name} (measured)")
-            ax.plot(np.r_[pred.h_oe, pred.h_oe[0]], np.r_[pred.b_traced_g, pred.b_traced_g[0]], "-",
-                    color=line.get_color(), lw=1)
-        ax.set(xlabel="H (applied) [Oe]", ylabel="B (centred) [G]",
-               title="rig loops (points) and the fitted table's traced steady loops (lines)")
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        save_figure(fig, args.plot)
-    return 0
-
-
-def _plot_fit(path, table, major, rising, d_m, stretch):
-    import numpy as np
-
-    from fitting import ge1964
-
-    from .plots import new_figure, save_figure
-
-    fig, (ax, ax_res) = new_figure(1, 2, figsize=(12, 4.8))
-    coeffs = np.asarray(table.coefficients)
-    h_tip = float(table.h_tip)
-    f = 1.0 if stretch is None else stretch.flux_factor
-    c = 1.0 if stretch is None else stretch.c
-    dm = 0.0 if d_m is None else d_m
-    for k, branch in enumerate([major, *rising]):
-        he = ge1964.demag_correct(branch.h_oe, branch.b_g, dm) / c  # data in the table's field
-        b = branch.b_g * f
-        row = 0 if k == 0 else 2 * k
-        x = he + h_tip if k == 0 else he - he[0]
-        model = np.polynomial.polynomial.polyval(x, coeffs[row])
-        line, = ax.plot(he, b, ".", ms=3, label=f"{branch.name} (curve {row + 1})")
-        ax.plot(he, model, "-", color=line.get_color(), lw=1)
-        ax_res.plot(he, model - b, "-", color=line.get_color(), lw=1)
-    ax.set_xlabel("H_e [Oe]")
-    ax.set_ylabel("B [G]")
-    ax.set_title("data (points) and fitted reference curves")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    ax_res.set_xlabel("H_e [Oe]")
-    ax_res.set_ylabel("fit - data [G]")
-    ax_res.set_title("residuals")
-    ax_res.grid(alpha=0.3)
-    save_figure(fig, path)
 
 
 def _check(args) -> int:

@@ -74,20 +74,31 @@ def read_field_csv(path: str | os.PathLike, column: str = "H", *, min_rows: int 
     return np.asarray(values, dtype=np.float64)
 
 
-def columns_csv_text(columns: dict[str, np.ndarray]) -> str:
-    """Equal-length columns as CSV text with a header row, full float precision."""
+def comment_lines(items: dict[str, object]) -> str:
+    """``# key: value`` lines (one per item, newlines in a value folded to spaces) for the top of
+    a CSV file: where its numbers came from. The project's readers skip them, and so does
+    ``pandas.read_csv(path, comment="#")``."""
+    return "".join(f"# {k}: {' '.join(str(v).split())}\n" for k, v in items.items())
+
+
+def columns_csv_text(columns: dict[str, np.ndarray], comments: dict[str, object] | None = None) -> str:
+    """Equal-length columns as CSV text with a header row, full float precision, after the
+    :func:`comment_lines` of ``comments``."""
     names = list(columns)
     arrays = [np.asarray(columns[n]) for n in names]
     out = io.StringIO()
+    out.write(comment_lines(comments or {}))
     out.write(",".join(names) + "\n")
     for row in zip(*arrays):
         out.write(",".join(_fmt(v) for v in row) + "\n")
     return out.getvalue()
 
 
-def write_columns_csv(path: str | os.PathLike, columns: dict[str, np.ndarray]) -> None:
-    """Write equal-length columns as a CSV file, atomically, with full float precision."""
-    write_text_atomic(path, columns_csv_text(columns))
+def write_columns_csv(path: str | os.PathLike, columns: dict[str, np.ndarray],
+                      comments: dict[str, object] | None = None) -> None:
+    """Write equal-length columns as a CSV file (see :func:`columns_csv_text`), atomically, with
+    full float precision."""
+    write_text_atomic(path, columns_csv_text(columns, comments))
 
 
 def _fmt(value) -> str:
