@@ -71,7 +71,8 @@ def measure(batch: int, repeats: int = 3) -> dict:
         t0 = time.perf_counter()
         jax.block_until_ready(compiled(setup.base, draws))
         best = min(best, time.perf_counter() - t0)
-    steps = setup.static.orbits * setup.static.blocks_per_orbit * setup.config.steps_per_save
+    static = setup.static
+    steps = (static.orbits * static.blocks_per_orbit + static.tail_blocks) * setup.config.steps_per_save
     return {
         "batch": batch,
         "devices": mesh.devices.size,

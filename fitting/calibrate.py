@@ -724,7 +724,7 @@ def calibrate(
         scan_span: half-width of the scanned box in the free coordinates (> 0).
         scan_starts: run the optimisers from this many of the best scanned points and keep the
             lowest end (the envelope misfit can have local minima closer together than the
-            scan's spacing; measured on nwl: minima at rod_moment_scale 0.70, 0.80 and 0.83).
+            scan's spacing; measured on nwl: minima at rod_moment_scale 0.70, 0.82, 0.86, 1.24 and 1.28).
 
     Returns:
         :class:`CalibrationResult`.
@@ -1004,9 +1004,12 @@ def quetzal1_case(*, small: bool = False, curves: ReferenceCurves | None = None,
     log_path = None if out is None else Path(out) / "quetzal1-calibration-log.json"
     if out is not None:
         Path(out).mkdir(parents=True, exist_ok=True)
-        write_observations(Path(out) / "quetzal1-observations.csv", obs,
-                           comment="Quetzal-1 per-axis body-rate envelope: about 25 deg/s after deployment, "
-                           "about 3.5 deg/s one week later (Alvarez et al., J. Small Satellites 12(2), 2023)")
+        comment = ("Quetzal-1 per-axis body-rate envelope: about 25 deg/s after deployment, "
+                   "about 3.5 deg/s one week later (Alvarez et al., J. Small Satellites 12(2), 2023)")
+        if small:
+            comment = (f"known-answer check, not flight data: 25 deg/s at the start and the model's own "
+                       f"envelope after 6 h at rod_moment_scale {SMALL_TRUE_SCALE:g}")
+        write_observations(Path(out) / "quetzal1-observations.csv", obs, comment=comment)
 
     def show(stage, step, cost, vals):
         if verbose:
@@ -1040,6 +1043,9 @@ def quetzal1_case(*, small: bool = False, curves: ReferenceCurves | None = None,
         "report": result.report(),
         "result": result.to_dict(),
     }
+    if small:
+        summary["known_answer"] = SMALL_TRUE_SCALE
+        summary["known_answer_within_sigma"] = abs(scale - SMALL_TRUE_SCALE) / s_sig
     if out is not None:
         write_text_atomic(Path(out) / "quetzal1-calibration.json", json.dumps(summary, indent=1) + "\n")
     if verbose:
@@ -1047,6 +1053,12 @@ def quetzal1_case(*, small: bool = False, curves: ReferenceCurves | None = None,
         print(f"effective rod moment scale {scale:.4g} +/- {s_sig:.2g}: an effective rod volume of "
               f"{summary['effective_rod_volume_mm3']:.1f} mm^3 per rod vs {summary['datasheet_rod_volume_mm3']:.1f} "
               f"mm^3 for a 95 x 1 mm rod (a {summary['equivalent_diameter_mm']:.2f} mm rod of the same length)")
+        if small:
+            k = summary["known_answer_within_sigma"]
+            print(f"known-answer check (the target is the model's own envelope at rod_moment_scale "
+                  f"{SMALL_TRUE_SCALE:g}, not flight data): recovered {scale:.4g} +/- {s_sig:.2g}, "
+                  f"{k:.1f} sigma from the answer: {'met' if k <= 2.0 else 'NOT met'} (criterion: "
+                  "within 2 sigma)")
     return summary
 
 

@@ -1,4 +1,4 @@
-"""The datasheet path (issue #4, item 5): a reference-curve table for a hysteresis rod from the
+"""The datasheet path: a reference-curve table for a hysteresis rod from the
 datasheet triple (B_s, B_r, H_c) of its material and the rod's length and diameter, without
 digitizing any curve.
 
@@ -41,7 +41,9 @@ Steps (:func:`rod_table`):
    (:data:`fitting.surrogate.ASCENDING_BEGIN_FRACTIONS`) to the tip, sampled as in
    :mod:`fitting.surrogate`.
 5. **Table**: :func:`fitting.ge1964.build_table` with ``d_m = D_M`` (it applies H_e = H_i +
-   D_M B), so the table's tip is (h_tip_oe, B_tip) exactly.
+   D_M B), so the table's tip is (h_tip_oe, B_tip) exactly, with its constraints: every curve
+   rising, and curve 1 keeping the major loop from crossing itself (for the HyMu-80 95 x 1 mm
+   rod the loop constraint does not bind: the table is the same without it).
 
 Shear: at B = 0, H_e = H_i, so the apparent loop keeps the coercivity of the material's minor
 loop (not the datasheet H_c, which belongs to the saturation loop); the remanence is sheared

@@ -6,7 +6,8 @@ SYNTHETIC (no measurement of a real rod survives; see :mod:`fitting.surrogate`):
 * ``surrogate-aem4750`` -- the GE 1964 report's process (section 4.3.1) run on the surrogate
   Allegheny-Ludlum-like 8 kG data set ``fitting/data/surrogate-al-8kg.csv``: the demagnetisation
   correction with the report's D_M = 1.5e-5 Oe/G (eq. 1), the 11-curve pipeline
-  (:func:`fitting.ge1964.build_table`, degree 7, with its monotonic constraint), then the eq. 6
+  (:func:`fitting.ge1964.build_table`, degree 7, with its monotonic constraint and its
+  constraint that the major loop does not cross itself), then the eq. 6
   stretch with the report's flux factor F = 1.15 and C from the printed parabola of eq. 3 at
   1.15 x the fitted tip, as the report did (8 -> 9.2 kG). The default for the ``nwl`` preset.
 * ``datasheet-hymu80-rod-95x1mm`` -- the datasheet path (:func:`fitting.datasheet.rod_table`)
@@ -14,8 +15,10 @@ SYNTHETIC (no measurement of a real rod survives; see :mod:`fitting.surrogate`):
   spheroid demagnetisation), apparent tip at 0.6 Oe (above the 0.5 Oe a LEO rod sees). The
   default for the ``quetzal1`` preset.
 
-``python tools/make_embedded_curves.py`` rewrites the files; ``tests/test_embedded_tables.py``
-checks that the shipped files equal what this module makes.
+``python tools/make_embedded_curves.py`` rewrites the files and prints what
+:func:`hystjax.check_curves` finds in them (nothing);
+``tests/test_presets_and_simulate_cli.py::test_embedded_tables_are_what_the_fitting_tools_make``
+checks that the shipped files equal what this module makes and pass that check.
 """
 
 from __future__ import annotations
@@ -72,7 +75,7 @@ def hymu80_rod_table() -> tuple[ReferenceCurves, str]:
         f"D_M = {info.d_m:.4g} Oe/G (prolate spheroid); apparent tip {info.h_tip_oe:.4g} Oe, "
         f"{info.b_tip_g:.1f} G; Preisach material model solved to the datasheet B_r, H_c; "
         "reversal curves fitted by the GE 1964 pipeline (fitting.ge1964.build_table, degree 7, "
-        "monotonic) with D_M applied; made by fitting.defaults.hymu80_rod_table "
+        "monotonic, major loop not crossing itself) with D_M applied; made by fitting.defaults.hymu80_rod_table "
         "(tools/make_embedded_curves.py)")
     return table, text
 

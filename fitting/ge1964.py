@@ -26,6 +26,23 @@ Choices this module makes where the report is silent (Figure 4-5 and the fitted 
 * **Curve 1** is translated from the negative tip (-H_tip, -B_tip) (not from its first data
   point, so that a0 = -B_tip exactly as the table requires) and fitted over X in [0, 2 H_tip],
   constrained to end exactly on the tip.
+
+Additions to the report's least squares (each a linear inequality on the coefficients, solved
+exactly with the equality constraints as one least-squares problem with linear inequalities,
+:func:`_lsi`; where the report's unconstrained fit satisfies them, the fit is the report's):
+
+* **Rising curves**: every curve has dB/dX >= 1e-3 B_tip / (2 H_tip) over the range it is used
+  on and 10 % beyond (a degree-7 fit to a reversal curve that starts with a small reversible
+  slope dips just after its start).
+* **A major loop that does not cross itself**: curve 1's ascending branch never lies above the
+  descending branch the tracer makes of it, B_down(H) = -B_1(H_tip - H), i.e.
+  B_1(X) + B_1(2 H_tip - X) <= -min(1e-4 B_tip, 1e-3 B_tip (2 H_tip - X) / (2 H_tip)) for X in
+  [H_tip, 2 H_tip] (a margin that closes at the tip, where the branches meet by construction).
+  Near the tip a major loop's branches run within a few gauss of each other (the surrogate's:
+  15 G at 0.06 Oe from the tip), and a plain degree-7 fit's error there is larger, so it can
+  cross (the surrogate's by 98 G, over the last 0.085 Oe before each tip). The margins are those
+  of :class:`fitting.joint.Penalties`, so that the joint fit starts from a table its penalties
+  accept.
 * **Curves 3, 5, 7, 9** (the measured ascending curves from the descending branch, sorted by
   their beginning B) are translated from their first data point and constrained to pass through
   the tip at their natural end X_e = H_tip - H_begin.
@@ -196,7 +213,7 @@ def _lsi(e, f, g, h):
     u, _ = nnls(a, rhs, maxiter=50 * a.shape[1])
     resid = a @ u - rhs
     if abs(resid[-1]) < 1e-12:
-        raise ValueError("the monotonic fit is infeasible (the constraints contradict each other)")
+        raise ValueError("the constrained fit is infeasible (the constraints contradict each other)")
     z = -resid[:n] / resid[-1]
     x = np.linalg.solve(r, z + q.T @ f)
     return x, int(np.count_nonzero(u > 0))
@@ -204,7 +221,8 @@ def _lsi(e, f, g, h):
 
 def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", begin=None,
                    monotone: bool = False, monotone_to: float | None = None,
-                   min_slope: float = 0.0, monotone_points: int = 201) -> Fit:
+                   min_slope: float = 0.0, monotone_points: int = 201, loop: bool = False,
+                   loop_gap: float = 0.0, loop_slope: float = 0.0) -> Fit:
     """Least-squares polynomial of a translated ascending branch (Appendix II; section 4.3.1.2).
 
     The branch is translated so that its beginning point is (0, 0) (eqs. II-3..II-6), the
@@ -234,6 +252,26 @@ def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", 
         monotone_to: translated field X (Oe) up to which the slope constraint holds (default:
             the fitted range).
         min_slope: the smallest slope dB/dX allowed, G/Oe (default 0).
+        loop: the branch is the ascending branch of a major loop (curve 1; needs ``end`` and
+            ``solver="qr"``): also require it never to lie above the loop's descending branch.
+            The loop is taken as symmetric about the midpoint of its beginning and end, as the
+            tracer takes it (the descending branch is the ascending one turned through 180
+            degrees, B_down(H) = -B_1(H_tip - H) for curve 1), so in the translated field the
+            descending branch is B_down(X) = b_begin + b_end - B(X_end - X), and the constraint
+            is B_down(X) - B(X) >= min(loop_gap, loop_slope (X_end - X)) at ``monotone_points``
+            evenly spaced X in [X_end / 2, X_end) (the gap is symmetric about X_end / 2 and
+            zero at the tips by construction). For curve 1 that is
+            B_1(X) + B_1(2 H_tip - X) <= -min(loop_gap, loop_slope (2 H_tip - X)). Not in the
+            report: a plain degree-7 fit can put the ascending branch above the descending one
+            near the tips, where the data's branches run close together, and the traced loop
+            then crosses itself (negative area there, a curve beginning there beginning outside
+            the loop). Linear in the coefficients, it joins the slope constraint in the same
+            exact LSI problem; where the unconstrained fit already keeps the margin, the result
+            is the same fit.
+        loop_gap: the smallest gap B_down - B_up the loop constraint allows away from the tips,
+            G (default 0).
+        loop_slope: the rate, G/Oe, at which the allowed gap closes towards the tip:
+            min(loop_gap, loop_slope (X_end - X)) (default 0).
 
     Returns:
         :class:`Fit` (coefficients a0..aD in G/Oe**j).
@@ -241,6 +279,8 @@ def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", 
     h, b = _branch_arrays((h_oe, b_g))
     if degree < 1:
         raise ValueError(f"degree must be at least 1, got {degree}")
+    if loop and end is None:
+        raise ValueError("loop=True needs the end point (the loop's tip)")
     if begin is None:
         h0, b0 = float(h[0]), float(b[0])
         h, b = h[1:], b[1:]
@@ -265,6 +305,7 @@ def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", 
             # b_D = t - sum_{j<D} b_j, so y - t u^D = sum_{j<D} b_j (u^j - u^D)
             design = u[:, None] ** powers[:-1] - u[:, None] ** degree
             rhs = y - t * u**degree
+        constraints = []
         if design.shape[1] and monotone:
             u_to = max(1.0, float(np.max(u))) if monotone_to is None else float(monotone_to) / scale
             ug = np.linspace(0.0, u_to, int(monotone_points))[:, None]
@@ -274,6 +315,21 @@ def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", 
             else:
                 g = powers[:-1] * ug ** (powers[:-1] - 1) - degree * ug ** (degree - 1)
                 hg = floor - t * degree * ug[:, 0] ** (degree - 1)
+            constraints.append((g, hg))
+        if design.shape[1] and loop:
+            # u_end = 1; with w_j(u) = u^j + (1-u)^j and b_D eliminated, the gap is
+            # B_down - B = t (1 - w_D) - sum_{j<D} b_j (w_j - w_D) >= margin. Each row is divided
+            # by 1 - u > 0 (same feasible set; the rows shrink like 1 - u towards the tip).
+            n = int(monotone_points)
+            ul = (0.5 + 0.5 * np.arange(n) / n)[:, None]
+            w = ul ** powers + (1.0 - ul) ** powers
+            margin = np.minimum(float(loop_gap), float(loop_slope) * scale * (1.0 - ul[:, 0]))
+            g = -(w[:, :-1] - w[:, -1:])
+            hg = margin - t * (1.0 - w[:, -1])
+            constraints.append((g / (1.0 - ul), hg / (1.0 - ul[:, 0])))
+        if constraints:
+            g = np.vstack([c[0] for c in constraints])
+            hg = np.concatenate([c[1] for c in constraints])
             scaled, _ = _lsi(design, rhs, g, hg)
             condition = float(np.linalg.cond(design))
         elif design.shape[1]:
@@ -286,8 +342,8 @@ def fit_translated(h_oe, b_g, degree: int = 7, *, end=None, solver: str = "qr", 
             scaled = np.append(scaled, t - scaled.sum())
         coeffs = scaled / scale**powers
     elif solver == "normal":
-        if monotone:
-            raise ValueError("monotone=True needs solver='qr'")
+        if monotone or loop:
+            raise ValueError("monotone=True and loop=True need solver='qr'")
         design = x[:, None] ** powers
         matrix = design.T @ design  # the sums of H_S^(i+j) of eq. II-8
         rhs = design.T @ y
@@ -515,7 +571,10 @@ def reinterpolate(table: ReferenceCurves, *, samples: int = 400, monotone: bool 
     descending branch B_down(H) = -B_1(H_tip - H) has it) and the tip continuation from curve 1's
     own polynomial. For a table whose odd curves were refitted (e.g. by
     :func:`fitting.joint.joint_fit`, whose training data never touch the interpolated curves),
-    this keeps the interpolated curves consistent with their neighbours.
+    this keeps the interpolated curves consistent with their neighbours. Curve 1 is kept as it
+    is (so is whether its major loop crosses itself: :func:`build_table` fits it under the loop
+    constraint, the joint fit under its loop penalty, and :func:`hystjax.check_curves` reports a
+    crossing).
 
     Args:
         table: an odd number K >= 5 of curves in Oe and G, built like :func:`build_table`'s.
@@ -538,7 +597,8 @@ def reinterpolate(table: ReferenceCurves, *, samples: int = 400, monotone: bool 
 
 def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7, h_tip_oe: float,
                 b_tip_g: float, d_m: float | None = None, samples: int = 400,
-                top_margin: float = 1e-3, solver: str = "qr", monotone: bool = True) -> ReferenceCurves:
+                top_margin: float = 1e-3, solver: str = "qr", monotone: bool = True,
+                loop: bool = True) -> ReferenceCurves:
     """The 11-curve reference table of section 4.3.1.2 (Figure 4-5) from measured branches.
 
     Args:
@@ -560,6 +620,12 @@ def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7,
         monotone: fit every curve with dB/dX >= 0 over its fitted range (see
             :func:`fit_translated`; a documented addition to the report's least squares, which
             changes nothing where the report's fit is monotonic already). Needs ``solver="qr"``.
+        loop: fit curve 1 so that the major loop does not cross itself: its ascending branch
+            never above its descending branch B_down(H) = -B_1(H_tip - H), i.e.
+            B_1(X) + B_1(2 H_tip - X) <= 0 for X in [H_tip, 2 H_tip] (``loop=True`` of
+            :func:`fit_translated`, with the margin of the module docstring; another documented
+            addition to the report's least squares, which changes nothing where the report's
+            curve 1 keeps that margin). Needs ``solver="qr"``.
 
     Returns:
         :class:`hystjax.ReferenceCurves` in Oe and G, rows ordered by a0. The construction
@@ -572,6 +638,10 @@ def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7,
     # 10 % beyond each curve's usable range (capped at 2 H_tip), the margins of
     # fitting.joint.Penalties, so that the joint fit starts from a table its penalties accept
     floor = 1e-3 * b_tip / (2.0 * h_tip) if monotone else 0.0
+    # the loop's margin, those of fitting.joint.Penalties too: the gap between the branches at
+    # least 1e-4 B_tip (gap_margin), closing towards the tips at 1e-3 B_tip per 2 H_tip
+    # (slope_margin), since the branches meet there
+    loop_gap, loop_slope = 1e-4 * b_tip, 1e-3 * b_tip / (2.0 * h_tip)
 
     def reach(x_need):
         return min(1.1 * x_need, 2.0 * h_tip)
@@ -584,7 +654,8 @@ def build_table(major_ascending, ascending_curves: Iterable, *, degree: int = 7,
     h1, b1 = corrected(major_ascending)
     x1 = h1 + h_tip
     fit1 = fit_translated(x1, b1, degree, begin=(0.0, -b_tip), end=(2.0 * h_tip, b_tip), solver=solver,
-                          monotone=monotone, min_slope=floor)
+                          monotone=monotone, min_slope=floor, loop=loop, loop_gap=loop_gap,
+                          loop_slope=loop_slope)
     rows = [fit1.coefficients]
     rise = _tip_continuation(x1, b1, 2.0 * h_tip)
 
@@ -682,8 +753,9 @@ def provenance_text(inputs: str, *, degree: int = 7, d_m: float | None = None,
         "GE 1964 report section 4.3.1 / Appendix II pipeline (fitting.ge1964.build_table)",
         f"inputs: {inputs}",
         f"degree {degree} least squares in the translated field, through the tip at each curve's "
-        "natural end; curves 2,4,..,10 interpolated with a0 midway (mean of the neighbours' "
-        "box-normalised shapes); curves continued beyond the tip by the major branch's quadratic "
+        "natural end, constrained to rise (dB/dX >= 0) and, for curve 1, to keep the major loop "
+        "from crossing itself (B_1(X) + B_1(2 H_tip - X) <= 0); curves 2,4,..,10 interpolated "
+        "with a0 midway (mean of the neighbours' box-normalised shapes); curves continued beyond the tip by the major branch's quadratic "
         "tip continuation; top curve horizontal",
         "demagnetization: " + ("none (input is H_e)" if d_m is None else f"H_e = H_i + {d_m:g} Oe/G * B (eq. 1)"),
     ]

@@ -1,5 +1,4 @@
-"""Joint fit of a reference-curve table through the differentiable tracing model (issue #4,
-item 3).
+"""Joint fit of a reference-curve table through the differentiable tracing model.
 
 The report's pipeline (:func:`fitting.ge1964.build_table`) fits every reference curve on its own
 to the branch it stands for. The tracer never uses a reference curve on its own, though: a traced
@@ -36,22 +35,27 @@ Penalties (squared hinges and squares, in units of B_tip; weights in :class:`Pen
   tolerance.
 * **order** -- curve k+1 must lie above curve k over the usable range of curve k+1 (eq. 73
   divides by their difference); for the last pair this is "the top curve above all others".
+* **loop** -- the major loop must not cross itself: its ascending branch B_1(X) must not lie
+  above its descending branch B_down(H) = -B_1(H_tip - H), i.e. the gap
+  -(B_1(X) + B_1(2 H_tip - X)) must not be negative for X in [H_tip, 2 H_tip] (the condition
+  :func:`hystjax.check_curves` checks and :func:`fitting.ge1964.build_table` fits curve 1
+  under). The gap is zero at the tip by construction, so its margin closes towards the tip:
+  min(gap_margin, slope_margin (1 - u)) in B_tip, u = X / 2 H_tip.
 * **prior** -- optional ridge towards the initial parameters (0 by default).
 
 Errors are reported with :func:`traced_error` and side by side with :func:`compare` (pooled
 per group, and on how many of a group's measurements each table wins).
 
 What it buys, measured on the surrogate (``python benchmarks/bench_fitting.py``, against the
-Preisach rod response; ``benchmarks/study_joint_variants.py`` for the variants): pooled over each
-held-out group the joint fit of curves 1, 3, 5, 7, 9 has the lower RMS everywhere (FORCs 110.5
-against 112.5 G, descending branches 92.4 against 102.3, 20 random histories 119.7 against
-136.6) and the lower max on the FORCs and descending branches; it beats the pipeline on 16 of the
-20 random histories. It is *not* better on every measurement: the tracer's interpolation
-(eqs. 70-76) is not the material's, so every table is a compromise between histories, and a fit
-that traces the training histories better traces some others worse (by RMS, 6 of the 10
-held-out FORCs, by 0.1 to 15 %, and 4 of the 20 random histories; the largest random-history error, 468 against 443 G, lies on the
-pipeline's interpolated curve 2, which the fit keeps, where the branch's beginning moved 6 G
-across a0_2 and eq. 70 switched the curve pair: :func:`fitting.validation.worst_sample`).
+Preisach rod response, max/RMS in G; ``benchmarks/study_joint_variants.py`` for the variants):
+the joint fit of curves 1, 3, 5, 7, 9 (200 L-BFGS steps) traces the training histories better
+than the pipeline (141.0/56.1 against 155.8/62.8), and the held-out ones no better: FORCs
+330.2/104.4 against 311.3/105.6, descending branches 330.2/103.7 against 303.0/98.4, 20 random
+histories 871.8/218.6 against 814.7/206.3. The tracer's interpolation (eqs. 70-76) is not the
+material's, so every table is a compromise between histories, and a fit that traces the
+training histories better traces others worse. The loop penalty matters here: without it the
+joint fit's random-history figure is 755/202, with a crossing major loop
+(:func:`fitting.validation.worst_sample` says where a table's largest errors lie).
 
 Units: H in Oe (the rod's applied field H_e: demagnetisation-correct ring data first, with
 :func:`fitting.ge1964.demag_correct`), B in G.
@@ -80,6 +84,7 @@ __all__ = [
     "FitHistory",
     "Measurement",
     "Penalties",
+    "branch_measurement",
     "compare",
     "forc_measurement",
     "history_measurement",
@@ -145,21 +150,32 @@ def forc_measurement(h_rev, h_samples, b_samples, h_tip, *, n_descend: int = 40,
 
     Args:
         h_rev: reversal field, Oe.
-        h_samples, b_samples: the ascending curve's samples (Oe, G), from ``h_rev`` upwards (a
-            first sample at ``h_rev`` is the reversal point itself).
+        h_samples, b_samples: the ascending curve's samples (Oe, G), from ``h_rev`` upwards,
+            non-decreasing (a repeated field is a plateau, where the tracer holds B; a first
+            sample at ``h_rev`` is the reversal point itself). Measured data: clean them first
+            (:func:`branch_measurement`).
         h_tip: tip field the descent starts from, Oe.
         n_descend: samples on the descending leg (including both ends).
         b_descend: optional (n_descend,) measured B on the descending leg, G; by default only the
             reversal point (the first of ``b_samples`` when it lies at ``h_rev``) is measured there.
         name: label.
+
+    Raises:
+        ValueError: a sample below ``h_rev`` or below the one before it (the tracer would take
+            the step back as a field reversal).
     """
     h = np.asarray(h_samples, dtype=np.float64).ravel()
     b = np.asarray(b_samples, dtype=np.float64).ravel()
     h_rev = float(h_rev)
     if h.shape != b.shape or h.size < 1:
         raise ValueError("h_samples and b_samples must be equal-length, non-empty")
-    if np.any(np.diff(h) <= 0) or h[0] < h_rev - 1e-12 * abs(h_tip):
-        raise ValueError("the ascending samples must increase strictly from h_rev")
+    if h[0] < h_rev - 1e-12 * abs(h_tip):
+        raise ValueError(f"the ascending samples begin at {h[0]:.6g} Oe, below h_rev = {h_rev:.6g} Oe")
+    back = np.flatnonzero(np.diff(h) < 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise ValueError(f"the ascending samples must not decrease: sample {i} is at {h[i]:.6g} Oe, "
+                         f"after {h[i - 1]:.6g} Oe")
     down = np.linspace(float(h_tip), h_rev, n_descend)
     bd = np.full(n_descend, np.nan) if b_descend is None else np.asarray(b_descend, np.float64).copy()
     if bd.shape != (n_descend,):
@@ -197,6 +213,52 @@ def history_measurement(fields_oe, b_g, *, initial_increment=None, name: str = "
     if initial_increment is None:
         initial_increment = float(hystjax.initial_increment_of(jnp.asarray(h)))
     return Measurement(h, b_g, initial_increment, name)
+
+
+def branch_measurement(branch, *, h_tip_oe: float, d_m: float | None = None, b_tol: float = 0.02,
+                       source: str = "data"):
+    """A measured branch as a :class:`Measurement`, from its points cleaned in the rod's field.
+
+    The branch's field is corrected to H_e = H_i + D_M B (eq. 1) and the branch is cleaned again
+    in H_e by :func:`fitting.readers.clean_branch` (sorted along the traversal, exact duplicates
+    merged, points off the monotone fit dropped). Readers sort by the field of the file, H_i; in
+    noisy data the correction does not keep that order (two points whose H_i differ by less
+    than D_M times their B difference swap), and the tracer would take every step back as a
+    field reversal.
+
+    Args:
+        branch: a :class:`fitting.readers.Branch` (H in Oe, the ring's H_i when ``d_m`` is given;
+            B in G) of kind ``major-ascending`` or ``major-descending``
+            (:func:`major_branch_measurement`) or ``ascending``, a reversal curve from the
+            descending branch (:func:`forc_measurement` from its first cleaned point).
+        h_tip_oe: the table's tip field H_e, Oe, where a reversal curve's descent starts.
+        d_m: demagnetization factor D_M, Oe/G (None: the field is H_e already).
+        b_tol: the cleaning's monotonicity tolerance (:func:`fitting.readers.clean_branch`).
+        source: the branch's file, for error messages.
+
+    Returns:
+        ``(Measurement, fitting.readers.CurveReport)``: the report says what the cleaning in H_e
+        dropped.
+
+    Raises:
+        fitting.readers.LoopFileError: fewer than 3 points remain, or a kind other than those
+            above; the message is one line naming ``source`` and the curve.
+    """
+    from . import readers
+    from .ge1964 import demag_correct
+
+    b = np.asarray(branch.b_g, np.float64)
+    he = demag_correct(branch.h_oe, b, 0.0 if d_m is None else float(d_m))
+    clean, report = readers.clean_branch(branch.name, branch.kind, he, b, b_tol=b_tol, source=source)
+    if branch.kind in ("major-ascending", "major-descending"):
+        m = major_branch_measurement(clean.h_oe, clean.b_g, ascending=branch.kind == "major-ascending",
+                                     name=branch.name)
+    elif branch.kind == "ascending":
+        m = forc_measurement(clean.h_oe[0], clean.h_oe, clean.b_g, float(h_tip_oe), name=branch.name)
+    else:
+        raise readers.LoopFileError(f"{source}: curve {branch.name!r}: the joint fit takes major "
+                                    f"branches and ascending reversal curves, not {branch.kind}")
+    return m, report
 
 
 def _pad(measurements: Sequence[Measurement]):
@@ -272,15 +334,29 @@ class Penalties:
         monotonic: weight of the squared hinge on negative slope dB/du (u = X / 2 H_tip) over each
             curve's usable range.
         order: weight of the squared hinge on curve k+1 not above curve k.
+        loop: weight of the squared hinge on the major loop's descending branch not above its
+            ascending branch (curve 1: -(B_1(X) + B_1(2 H_tip - X)) / B_tip below
+            min(gap_margin, slope_margin (1 - u)) for X in [H_tip, 2 H_tip]). Far heavier than
+            the other hinges because the data press on it: near the tips a major loop's
+            branches run within a few gauss of each other, closer than a degree-7 curve 1
+            follows them, and the least-squares pull is towards crossing (the report's fit of
+            the surrogate crosses by 98 G). A squared hinge gives way in proportion to 1 /
+            weight: measured on the noisy surrogate of tests/test_fit_command.py (5 L-BFGS
+            steps from the pipeline's non-crossing table), weight 100 let the loop cross again
+            by 6.3 G, 1e4 by 0.4 G, 1e5 and 1e6 not at all (the hinge stays inside its margin).
         prior: weight of the squared distance of the scaled parameters from the initial ones.
-        slope_margin: slope (B_tip per unit u) below which the monotonic hinge starts.
-        gap_margin: gap (in B_tip) below which the order hinge starts.
-        samples: points per curve at which slope and order are checked.
+        slope_margin: slope (B_tip per unit u) below which the monotonic hinge starts; also the
+            rate (B_tip per unit u) at which the loop's margin closes towards the tip.
+        gap_margin: gap (in B_tip) below which the order hinge and (away from the tips) the loop
+            hinge start.
+        samples: points per curve at which slope and order are checked, and per half loop at
+            which the loop is.
     """
 
     ends: float = 10.0
     monotonic: float = 100.0
     order: float = 100.0
+    loop: float = 1e6
     prior: float = 0.0
     slope_margin: float = 1e-3
     gap_margin: float = 1e-4
@@ -317,6 +393,19 @@ def _slope_u(p_row, u):
     for j in range(D, 0, -1):
         out = out * u + j * p_row[j - 1]
     return out
+
+
+def _loop_term(p1, pen: Penalties):
+    """The unweighted loop penalty (module docstring) of curve 1's scaled row p1 (D,), which
+    begins at -1 and ends at 1 (B / B_tip): the mean over ``pen.samples`` evenly spaced points u
+    in [1/2, 1) of relu(min(gap_margin, slope_margin (1 - u)) - gap(u))^2, with the gap between
+    the descending and the ascending branch gap(u) = -(B_1(u) + B_1(1 - u)) / B_tip (even about
+    u = 1/2; zero at the tip u = 1 by construction, which is left out). Zero for a loop that does
+    not cross itself and keeps the margin."""
+    u = 0.5 + 0.5 * jnp.arange(pen.samples) / pen.samples
+    gap = -(_polyval_u(p1, -1.0, u) + _polyval_u(p1, -1.0, 1.0 - u))
+    margin = jnp.minimum(pen.gap_margin, pen.slope_margin * (1.0 - u))
+    return jnp.mean(jax.nn.relu(margin - gap) ** 2)
 
 
 def natural_ends(table: ReferenceCurves) -> np.ndarray:
@@ -383,7 +472,7 @@ class FitHistory:
         stages: the optimisers run, e.g. ("adam", "lbfgs").
         grad_norm: (adam steps,) 2-norm of the objective's gradient at each Adam step.
         terms: the unweighted penalty terms at the returned table ("ends", "monotonic",
-            "order", "prior").
+            "order", "loop", "prior").
     """
 
     loss: np.ndarray
@@ -520,9 +609,12 @@ def joint_fit(
         upper = jax.vmap(_polyval_u)(p[1:], jnp.asarray(a0n[1:]), u_up)
         lower = jax.vmap(_polyval_u)(p[:-1], jnp.asarray(a0n[:-1]), u_up)
         order = jnp.mean(jax.nn.relu(pen.gap_margin - (upper - lower)) ** 2)
+        # the major loop does not cross itself (curve 1 against its own descending branch)
+        loop = _loop_term(p[0], pen)
         prior = jnp.mean((flat - flat0) ** 2)
-        penalty = pen.ends * ends_term + pen.monotonic * mono + pen.order * order + pen.prior * prior
-        terms = {"ends": ends_term, "monotonic": mono, "order": order, "prior": prior}
+        penalty = (pen.ends * ends_term + pen.monotonic * mono + pen.order * order
+                   + pen.loop * loop + pen.prior * prior)
+        terms = {"ends": ends_term, "monotonic": mono, "order": order, "loop": loop, "prior": prior}
         return data + penalty, (data, penalty, terms)
 
     def objective(flat):

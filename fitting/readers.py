@@ -35,6 +35,7 @@ import io
 import math
 import os
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +51,16 @@ ASCENDING_KINDS = ("major-ascending", "ascending")
 MIN_POINTS = 3
 #: Vacuum permeability, T m / A.
 MU0 = 4.0e-7 * math.pi
+#: Largest intrinsic induction B - mu0 H (G) of any soft magnetic material: the saturation of
+#: iron-cobalt (about 35 % Co, Permendur-type alloys), 2.45 T; every other soft magnetic material
+#: saturates lower (iron 2.15 T, 48 % Ni-Fe 1.6 T, 80 % Ni-Fe 0.8 T). Measured loops whose tip
+#: lies above it are refused: the units, the calibration or the channel assignment is wrong.
+B_SATURATION_MAX_G = 24500.0
+#: A rig channel's sample is a single-sample outlier (:func:`read_rig_recording`) when it lies
+#: more than this many robust standard deviations of the channel's sample-to-sample differences
+#: off the line through its neighbours (the USST-RADSAT recordings reach 11 at the pickup EMF's
+#: peaks; a number cut from millivolts to volts reaches hundreds).
+OUTLIER_FACTOR = 50.0
 #: Series resistor Rx (ohm) of each folder of the USST-RADSAT rig recordings, from the folders'
 #: readme files (Initial_Data: 456 ohm; 2021-11-26: 178.2; 2021-11-27: 45.9; 2021-11-29: 9.9).
 USST_RX_OHM = {
@@ -63,6 +74,11 @@ USST_RX_OHM = {
 class LoopFileError(ValueError):
     """A loop file that cannot be read; the message is one line naming the file, the line or row
     and what is wrong."""
+
+
+class LoopDataWarning(UserWarning):
+    """Measured loop data that are suspicious but usable (a dropped rig sample, an amplitude a
+    little beyond a table's tip); the message is one line naming the file and the value."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -603,6 +619,43 @@ def estimate_frequency(t: np.ndarray, x: np.ndarray) -> float:
     return 0.5 * (lo + hi)
 
 
+def single_sample_outliers(v: np.ndarray, factor: float = OUTLIER_FACTOR) -> list[tuple[int, float]]:
+    """Single-sample outliers of a uniformly sampled signal ``v`` (any unit): ``(index, score)``
+    pairs, worst first.
+
+    A sample's deviation is its distance from the line through its two neighbours (at the ends,
+    from the line through the next two samples, extrapolated); its score is that deviation over
+    a robust standard deviation of the sample-to-sample differences, 1.4826 times their median
+    absolute deviation (at least the smallest non-zero difference, the quantisation step). A
+    sample scoring above ``factor`` is an outlier; it is then replaced by its line and the search
+    repeated (at most ``len(v) // 10`` outliers), so two outliers side by side are both found. A
+    smooth signal's deviation is a fraction of its sample-to-sample difference, and noise scores
+    a few; a value many times the signal's step (a cell cut from ``-5.0E-03`` to ``-5.0``)
+    scores hundreds.
+    """
+    v = np.array(v, dtype=float)
+    if v.size < 5:
+        return []
+    d = np.diff(v)
+    step = np.abs(d[d != 0])
+    if not step.size:
+        return []
+    scale = max(1.4826 * float(np.median(np.abs(d - np.median(d)))), float(step.min()))
+    found: list[tuple[int, float]] = []
+    for _ in range(v.size // 10):
+        line = np.empty_like(v)
+        line[1:-1] = 0.5 * (v[:-2] + v[2:])
+        line[0] = 2.0 * v[1] - v[2]
+        line[-1] = 2.0 * v[-2] - v[-3]
+        dev = np.abs(v - line)
+        i = int(np.argmax(dev))
+        if not dev[i] > factor * scale:
+            break
+        found.append((i, float(dev[i] / scale)))
+        v[i] = line[i]
+    return found
+
+
 def read_rig_recording(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Read one oscilloscope CSV of the rig: ``(t [s], V1 [V], V2 [V])``.
 
@@ -610,9 +663,16 @@ def read_rig_recording(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray,
     recording that stops early (rows with blank cells to the end of the file, as some scope
     exports do) is cut at the first blank row.
 
+    Single-sample outliers of V1 or V2 (:func:`single_sample_outliers`, e.g. a last row cut from
+    ``-5.0E-03`` to ``-5.0``, a thousand times the signal) are dropped, each with a
+    :class:`LoopDataWarning` naming the line, the channel and the value: a first or last row is
+    removed (the record is one sample shorter), an interior sample is replaced by linear
+    interpolation between the nearest good samples (so the time step stays uniform). More than
+    1 % of a channel's samples outlying is refused: the record is not one clean recording.
+
     Raises:
         LoopFileError: wrong header, non-numeric cell, numbers after blank rows, fewer than 3
-            rows, time not increasing with a uniform step.
+            rows, time not increasing with a uniform step, more than 1 % outliers in a channel.
     """
     name, text = _read_text(path)
     lines = text.splitlines()
@@ -643,6 +703,27 @@ def read_rig_recording(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray,
     step = float(np.median(dt))
     if not (step > 0 and np.all(np.abs(dt - step) <= 0.01 * step)):
         raise LoopFileError(f"{name}: time column is not increasing with a uniform step")
+    n = len(arr)
+    drop = set()
+    for ch in (1, 2):
+        found = single_sample_outliers(arr[:, ch])
+        if len(found) > 0.01 * n:
+            raise LoopFileError(f"{name}: CH{ch}: {len(found)} single-sample outliers (more than "
+                                f"1 % of {n} samples), the first at line {min(found)[0] + 3}: not "
+                                "one clean recording")
+        bad = sorted(i for i, _ in found)
+        for i, score in found:
+            drop.update({i} & {0, n - 1})
+            warnings.warn(f"{name}: line {i + 3}, CH{ch}: {arr[i, ch]:g} V lies {score:.0f} times "
+                          "the channel's typical sample-to-sample change off its neighbours (a cut "
+                          "or corrupted number?): "
+                          + ("row dropped" if i in (0, n - 1) else "replaced by the line between "
+                             "its neighbours"), LoopDataWarning, stacklevel=2)
+        if bad:
+            good = np.setdiff1d(np.arange(n), bad)
+            arr[bad, ch] = np.interp(bad, good, arr[good, ch])
+    if drop:
+        arr = np.delete(arr, sorted(drop), axis=0)
     return arr[:, 0], arr[:, 1], arr[:, 2]
 
 
@@ -675,9 +756,16 @@ def rig_loop(t, v1, v2, *, rx_ohm: float, turns_per_m: float = 1.0e4,
     fundamental of the cycle-averaged H rises, the descending where it falls.
 
     Raises:
-        LoopFileError: the record does not hold a whole cycle.
+        LoopFileError: V1 or V2 constant; the record does not hold a whole cycle; the loop's B
+            amplitude less its H amplitude (B - mu0 H, G - Oe) exceeds
+            :data:`B_SATURATION_MAX_G` (2.45 T), which no soft magnetic material reaches:
+            swapped channels or a wrong calibration.
     """
     t, v1, v2 = (np.asarray(a, dtype=float) for a in (t, v1, v2))
+    for ch, v, what in ((1, v1, "drive resistor voltage: no drive field"),
+                        (2, v2, "pickup EMF: no flux-density swing")):
+        if not np.ptp(v) > 0:
+            raise LoopFileError(f"{source}: CH{ch} is constant at {v[0]:g} V (the {what})")
     dt = float(np.median(np.diff(t)))
     f = float(frequency_hz) if frequency_hz is not None else estimate_frequency(t, v1)
     period = 1.0 / f
@@ -738,6 +826,13 @@ def rig_loop(t, v1, v2, *, rx_ohm: float, turns_per_m: float = 1.0e4,
 
     h_oe = units.h_to_oe(h_f, "A/m")
     b_g = units.b_to_g(b_f, "T")
+    b_amp, h_amp = 0.5 * float(np.ptp(b_g)), 0.5 * float(np.ptp(h_oe))
+    if b_amp - h_amp > B_SATURATION_MAX_G:
+        raise LoopFileError(f"{source}: B swings by +-{b_amp / 1e4:.4g} T at an H amplitude of "
+                            f"{h_amp:.4g} Oe, beyond the saturation of any soft magnetic material "
+                            f"({B_SATURATION_MAX_G / 1e4:.2f} T, iron-cobalt): are CH1 (drive "
+                            "resistor voltage) and CH2 (pickup EMF) swapped, or Rx, the pickup's "
+                            "turns or radius wrong?")
     closure = float(abs(b_g[-1] - b_g[0]) / np.ptp(b_g)) if np.ptp(b_g) > 0 else 0.0
     return RigLoop(source, h_oe, b_g, i_max, f, k, sign, float(air_flux), drift, closure)
 

@@ -1,5 +1,5 @@
-"""A reference-curve table from a test-rig recording of a rod's major loop (issue #4: "fitting
-the rig data gives a table whose traced loops match the measured loops of other runs").
+"""A reference-curve table from test-rig recordings of a rod's major loop, judged by how its
+traced loops match the measured loops of other runs.
 
 A rig such as the USST-RADSAT one (``../shared/data/usst-rod-loops``, read by
 :func:`fitting.readers.read_rig_csv`) drives the rod with a sinusoidal coil field and records one
@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -35,10 +36,19 @@ from scipy.optimize import least_squares
 from hystjax import ReferenceCurves
 
 from .ge1964 import build_table
-from .readers import Branch, RigLoop
+from .readers import Branch, LoopDataWarning, RigLoop
 from .surrogate import ASCENDING_BEGIN_FRACTIONS, PreisachModel, PreisachParams, _resample
 
-__all__ = ["LoopModelFit", "LoopPrediction", "fit_loop_model", "predict_loop", "rig_table"]
+__all__ = ["AMPLITUDE_TOLERANCE", "LoopModelFit", "LoopPrediction", "fit_loop_model",
+           "predict_loop", "rig_table"]
+
+#: How far (a fraction of the table's tip field) a measured loop's amplitude may exceed the tip
+#: in :func:`predict_loop`, which then clips the field to the tip with a warning. Recordings at
+#: one drive setting scatter by a few tenths of a percent (the USST-RADSAT 1 Hz runs
+#: scope_153..158: amplitudes 3.909 to 3.921 Oe, peaks 3.913 to 3.939 Oe), so a table fitted to
+#: some of them has a tip that the others pass slightly; 5 % leaves room for noisier rigs while
+#: refusing a loop from another drive setting.
+AMPLITUDE_TOLERANCE = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,6 +117,8 @@ def fit_loop_model(loops, *, h_tip_oe: float | None = None) -> LoopModelFit:
     h_m = float(h_tip_oe) if h_tip_oe is not None else max(d[0] for d in data)
     amp, ha, ba, hd, bd = max(data, key=lambda d: d[0])
     b_max = float(max(np.max(np.abs(ba)), np.max(np.abs(bd))))
+    if not b_max > 0:
+        raise ValueError("a loop has no flux-density swing (B is zero throughout)")
     # starting point from the largest loop's own Hc, Br and tip
     asc_zero = np.interp(0.0, ba, ha) if np.all(np.diff(ba) > 0) else 0.1 * amp
     hc0 = max(abs(float(asc_zero)), 1e-3 * amp)
@@ -197,16 +209,31 @@ def predict_loop(table: ReferenceCurves, measured: RigLoop, *, cycles: int = 4) 
     (``cycles`` cycles, starting on the major loop at the negative peak) and compare its last
     cycle with the measured loop, B centred on zero in both.
 
-    The measured amplitude must not exceed the table's tip (the tracer resets beyond it).
+    The tracer resets to the major loop beyond the table's tip, so the field traced is the
+    measured one (Oe) clipped to [-H_tip, H_tip], with a :class:`fitting.readers.LoopDataWarning`
+    when the measured peak passes the tip; a loop whose amplitude (half its peak-to-peak field)
+    exceeds the tip by more than :data:`AMPLITUDE_TOLERANCE` (5 %) is refused. The returned
+    ``h_oe`` is the measured field, unclipped.
+
+    Raises:
+        ValueError: the measured amplitude exceeds the tip by more than the tolerance.
     """
     import hystjax
 
     h = np.asarray(measured.h_oe, dtype=float)
-    if measured.h_amplitude_oe > float(table.h_tip) * (1 + 1e-9):
+    h_tip = float(table.h_tip)
+    over = measured.h_amplitude_oe / h_tip - 1.0
+    if over > AMPLITUDE_TOLERANCE:
         raise ValueError(f"{measured.source}: amplitude {measured.h_amplitude_oe:.4g} Oe exceeds the "
-                         f"table's tip {float(table.h_tip):.4g} Oe")
+                         f"table's tip {h_tip:.4g} Oe by {100 * over:.3g} %, more than the "
+                         f"{100 * AMPLITUDE_TOLERANCE:g} % that is clipped to the tip")
+    if np.max(np.abs(h)) > h_tip:
+        warnings.warn(f"{measured.source}: peak field {np.max(np.abs(h)):.4g} Oe (amplitude "
+                      f"{measured.h_amplitude_oe:.4g} Oe) exceeds the table's tip {h_tip:.4g} Oe: "
+                      f"the field is clipped to +-{h_tip:.4g} Oe for tracing", LoopDataWarning,
+                      stacklevel=2)
     # the folded cycle starts at the drive's minimum: repeat it
-    path = np.tile(h, cycles)
+    path = np.tile(np.clip(h, -h_tip, h_tip), cycles)
     traced = np.asarray(hystjax.trace(table, path, initial_increment=1.0).b)[-h.size:]
     b_meas = np.asarray(measured.b_g, dtype=float)
     traced = traced - traced.mean()

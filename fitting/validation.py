@@ -12,10 +12,9 @@ histories that were never fitted:
 * **descending minor branches** -- up the major ascending branch to B / B_tip = -0.9 ... +0.9,
   then down to the lower tip (the report's Figure 4-8 test, at several levels);
 * **random histories** -- smooth random fields (a sum of sinusoids with random amplitudes and
-  phases, decaying and growing like an attitude history) inside the major loop; 20 by default.
-  Three were too few to judge two tables by: on the first 3 of the 20 the joint fit of the
-  surrogate was worse than the pipeline (RMS 145.8 against 145.0 G), on all 20 it is better on
-  16 of them (RMS 119.7 against 136.6 G).
+  phases, decaying and growing like an attitude history) inside the major loop; 20 by default,
+  since a few are too few to judge two tables by (the ranking of two tables on the first 3 can
+  be the opposite of their ranking on all 20).
 
 :func:`worst_sample` says where a table's largest error on a group lies and which reference
 curves the tracer was interpolating there (eqs. 70-73).

@@ -63,12 +63,15 @@ def _build_parser() -> argparse.ArgumentParser:
     m.add_argument("--orbits", type=float, help="length of the run, orbits (default: the preset's)")
     m.add_argument("--dt", type=float, help="integration step, s (default: the preset's)")
     m.add_argument("--field", choices=["dipole", "igrf"], help="geomagnetic field model")
-    m.add_argument("--rod-update", choices=["report", "stage"],
-                   help="rod coupling inside a step: the 1964 scheme or B at every RK4 stage")
+    m.add_argument("--rod-update", choices=["stage", "report"],
+                   help="rod coupling inside a step: B at every RK4 stage (the presets' default) "
+                   "or the 1964 scheme (first order, biased; to reproduce the report)")
     m.add_argument("--steps-per-save", type=int, help="accepted steps between saved rows")
     m.add_argument("--curves", metavar="FILE", help="reference-curve table for the rods (JSON)")
     m.add_argument("--out", default="out", metavar="DIR", help="output folder (default ./out)")
     m.add_argument("--no-progress", action="store_true", help="no progress bar")
+    m.add_argument("--force", action="store_true",
+                   help="run even beyond the size limits (50 M steps, 2 GB of trajectory.csv)")
 
     from .cli_fit import add_parser as add_fit_parser
 
@@ -191,10 +194,15 @@ def _trace(args) -> int:
               f"'hystjax check {args.curves}'", file=sys.stderr)
         return 1
     columns = {"H": fields, "B": b, "depth": depth}
+    from . import __version__
+
+    provenance = {"written by": f"hystjax {__version__} trace", "curves": args.curves,
+                  "curves provenance": doc.provenance, "field": args.field,
+                  "units": f"H in {doc.h_unit}, B in {doc.b_unit}"}
     if args.output:
-        write_columns_csv(args.output, columns)
+        write_columns_csv(args.output, columns, provenance)
     else:
-        sys.stdout.write(columns_csv_text(columns))
+        sys.stdout.write(columns_csv_text(columns, provenance))
     if args.plot:
         _plot_trace(args.plot, fields, b, depth, doc.h_unit, doc.b_unit, args.curves)
     for message in health_messages(result.final, name=str(args.field)):
@@ -229,15 +237,29 @@ def _plot_trace(path, h, b, depth, h_unit, b_unit, title):
     save_figure(fig, path)
 
 
+#: The files ``hystjax simulate`` writes; a new run removes the previous run's before it starts.
+SIMULATE_OUTPUTS = ("trajectory.csv", "trajectory.csv.partial", "summary.json", "angles.png",
+                    "rates.png", "envelope.png", "rods_bh.png")
+#: ``hystjax simulate`` refuses a run beyond these without ``--force``: steps, and bytes of CSV.
+MAX_STEPS = 50_000_000
+MAX_CSV_BYTES = 2 * 10**9
+#: Rough single-trajectory speed for the up-front time estimate, steps/s (2 CPU cores).
+ESTIMATE_STEPS_PER_S = 20_000.0
+#: The fewest RK4 steps per orbit ``hystjax simulate`` accepts.
+MIN_STEPS_PER_ORBIT = 20
+
+
 def _simulate(args) -> int:
+    import shutil
+    import signal
     import time
     import warnings
 
     import jax
 
-    from . import presets, run
+    from . import __version__, presets, run
     from .curves import read_curves_file
-    from .plots import plot_angles, plot_envelope, plot_rods
+    from .plots import plot_attitude, plot_envelope, plot_rates, plot_rods
     from .simulator import initial_state
 
     if args.preset not in presets.PRESETS:
@@ -264,41 +286,110 @@ def _simulate(args) -> int:
     params, config, initial, run_cfg = presets.build(
         preset, curves=None if curves_doc is None else curves_doc.curves)
     period = float(params.orbit.period)
-    num_saves = max(1, math.ceil(run_cfg["orbits"] * period / (config.dt * config.steps_per_save)))
+    if period / config.dt < MIN_STEPS_PER_ORBIT:
+        flag = "--dt" if args.dt is not None else f"the preset's dt_s {config.dt:g}"
+        return fail(f"{flag} {config.dt:g}: gives {period / config.dt:.3g} steps per orbit of "
+                    f"{period:.0f} s; RK4 needs at least {MIN_STEPS_PER_ORBIT} (dt <= "
+                    f"{period / MIN_STEPS_PER_ORBIT:.0f} s)")
+    num_steps = run.steps_for(run_cfg["orbits"], period, config.dt)
+    rows = math.ceil(num_steps / config.steps_per_save) + 1
+    columns = run.column_count(params, config)
+    csv_bytes = rows * (16 * columns + 1)
+    eta_s = num_steps / ESTIMATE_STEPS_PER_S
+    plan = (f"{run_cfg['orbits']:g} orbits = {num_steps} steps of {config.dt:g} s, "
+            f"{rows} rows of trajectory.csv (about {_size(csv_bytes)}), about {_duration(eta_s)} "
+            f"at {ESTIMATE_STEPS_PER_S / 1e3:.0f} k steps/s")
+    if not args.force and (num_steps > MAX_STEPS or csv_bytes > MAX_CSV_BYTES):
+        return fail(f"--orbits {run_cfg['orbits']:g}: {plan}; beyond the limits of "
+                    f"{MAX_STEPS:.0e} steps and {_size(MAX_CSV_BYTES)}: shorten the run, raise "
+                    "--steps-per-save, or add --force")
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    state0 = jax.jit(initial_state, static_argnums=1)(params, config, **initial)
-    final, obs = run.run(params, config, state0, num_saves, progress=not args.no_progress,
-                         csv_path=out / "trajectory.csv")
+    free = shutil.disk_usage(out).free
+    if csv_bytes > free:
+        return fail(f"--out {out}: {plan}, but only {_size(free)} are free there")
+    old = [name for name in SIMULATE_OUTPUTS if (out / name).exists()]
+    for name in old:
+        (out / name).unlink()
+    if old:
+        print(f"hystjax: removed the previous run's {', '.join(old)} from {out}/", file=sys.stderr)
+    if eta_s > 60:
+        print(f"hystjax: {plan}", file=sys.stderr)
+
+    curves_name = preset["spacecraft"]["curves"]
+    curves_file = curves_doc or presets.embedded_curves_file(curves_name)
+    metric = presets.metric(preset)
+    provenance = {
+        "written by": f"hystjax {__version__} simulate",
+        "preset": preset["name"],
+        "curves": curves_name,
+        "curves provenance": curves_file.provenance,
+    }
+
+    got_sigterm = []
+
+    def on_sigterm(signum, frame):
+        got_sigterm.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        t0 = time.perf_counter()
+        state0 = jax.jit(initial_state, static_argnums=1)(params, config, **initial)
+        final, obs = run.run(params, config, state0, num_steps, progress=not args.no_progress,
+                             csv_path=out / "trajectory.csv", comments=provenance)
+    except run.RunInterrupted as stop:
+        kept = ("nothing was kept" if stop.partial_path is None else
+                f"the {stop.rows_written} finished rows are in {stop.partial_path}")
+        print(f"hystjax: interrupted after {stop.steps_done} of {num_steps} steps "
+              f"({stop.steps_done * config.dt / period:.2f} of {num_steps * config.dt / period:.2f} "
+              f"orbits); {kept}; no summary or plots were written", file=sys.stderr)
+        return 143 if got_sigterm else 130
+    except KeyboardInterrupt:
+        print("hystjax: interrupted before the first chunk finished; nothing was written",
+              file=sys.stderr)
+        return 143 if got_sigterm else 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     wall = time.perf_counter() - t0
     health = run.health(final)
-    envelope = run.per_orbit_max(obs["orbit"], obs["off_vertical"])
-    curves = params.spacecraft.curves
+    whole = run.whole_orbits(obs["orbit"], config.dt, period)
+    judged = run.envelopes(obs, metric, whole)
     summary = {
         "preset": preset,
         "config": {k: getattr(config, k) for k in config.__dataclass_fields__},
-        "curves_provenance": (curves_doc or presets.embedded_curves_file(
-            preset["spacecraft"]["curves"])).provenance,
-        "steps": num_saves * config.steps_per_save,
+        "curves_provenance": curves_file.provenance,
+        "written_by": provenance["written by"],
+        "steps": num_steps,
         "simulated_s": float(obs["t"][-1]),
         "simulated_orbits": float(obs["orbit"][-1]),
+        "whole_orbits": whole,
         "orbit_period_s": period,
         "wall_time_s": wall,
         "health": health,
-        "off_vertical_max_deg_per_orbit": envelope,
+        "judged_by": metric,
+        **judged,
         "columns": {name: {"unit": unit, "description": desc}
                     for name, (unit, desc) in run.OUTPUT_UNITS.items()},
     }
     run.write_summary(out / "summary.json", summary)
-    title = f"{preset['name']}: {config.field} field, dt {config.dt:g} s, {config.rod_update} rod update"
-    plot_angles(obs, out / "angles.png", title)
-    plot_envelope(envelope, out / "envelope.png", title)
-    plot_rods(obs, curves, out / "rods_bh.png", title)
-    print(f"hystjax: {summary['steps']} steps ({summary['simulated_orbits']:.2f} orbits) in {wall:.1f} s; "
-          f"wrote {out}/trajectory.csv, summary.json, angles.png, envelope.png, rods_bh.png",
-          file=sys.stderr)
-    print(f"hystjax: max off-vertical angle per orbit: first {envelope[0]:.1f} deg, last "
-          f"{envelope[-1]:.1f} deg", file=sys.stderr)
+    title = (f"{preset['name']}: {config.field} field, dt {config.dt:g} s, {config.rod_update} "
+             "rod update")
+    plot_rods(obs, params.spacecraft.curves, out / "rods_bh.png", title=title)
+    if metric == "off_vertical":
+        envelope = judged["off_vertical_max_deg_per_orbit"]
+        plot_attitude(obs, out / "angles.png", title=title, period_s=period, envelope=envelope)
+        plot_envelope(envelope, out / "envelope.png", title=title,
+                      ylabel="max boom off-vertical angle in the orbit [deg]")
+        plots = "angles.png, envelope.png, rods_bh.png"
+    else:
+        envelope = judged["body_rate_max_deg_s_per_orbit"]
+        plot_rates(obs, out / "rates.png", title=title, period_s=period)
+        plot_envelope(envelope, out / "envelope.png", title=title, labels=["|omega_x|", "|omega_y|",
+                      "|omega_z|"], ylabel="max body rate in the orbit [deg/s]")
+        plots = "rates.png, envelope.png, rods_bh.png"
+    print(f"hystjax: {num_steps} steps ({summary['simulated_orbits']:.2f} orbits) in {wall:.1f} s; "
+          f"wrote {out}/trajectory.csv, summary.json, {plots}", file=sys.stderr)
+    print(f"hystjax: {run.headline(obs, metric, judged)}", file=sys.stderr)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -309,6 +400,20 @@ def _simulate(args) -> int:
     for w in caught:
         print(f"hystjax: warning: {w.message}", file=sys.stderr)
     return 0
+
+
+def _size(n_bytes: float) -> str:
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n_bytes >= scale:
+            return f"{n_bytes / scale:.3g} {unit}"
+    return f"{n_bytes:.0f} B"
+
+
+def _duration(seconds: float) -> str:
+    for unit, scale in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= scale:
+            return f"{seconds / scale:.3g} {unit}"
+    return f"{seconds:.2g} s"
 
 
 def _check(args) -> int:
@@ -322,7 +427,8 @@ def _check(args) -> int:
     for line in findings:
         print(f"{args.curves}: {line}")
     if not findings:
-        print(f"{args.curves}: every branch is monotonic and ordered over its usable range")
+        print(f"{args.curves}: every branch is monotonic and ordered over its usable range, and "
+              "the major loop does not cross itself")
     return 0
 
 

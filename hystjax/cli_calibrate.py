@@ -56,7 +56,8 @@ def add_parser(sub):
     p.add_argument("--scan-span", type=float, default=1.0,
                    help="half-width of the scanned box in free coordinates (log of a scale: 1 is a "
                         "factor e either way; default 1)")
-    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default ./out)")
+    p.add_argument("--out", default="calibration", metavar="DIR",
+                   help="output folder (default ./calibration; simulate writes ./out)")
     return p
 
 

@@ -1,7 +1,7 @@
 """``hystjax sweep``: a Monte-Carlo sweep of releases from the command line (see
 :mod:`hystjax.sweep` for what is drawn, computed and written).
 
-    hystjax sweep --preset NAME --n N --orbits K [--seed S] [--vary FIELD=DIST ...] [--out DIR]
+    hystjax sweep --preset NAME --n N --orbits X [--seed S] [--vary FIELD=DIST ...] [--out DIR]
                   [--resume] [--chunk C] [--no-progress] [--dt S] [--steps-per-save K]
                   [--capacity N] [--threshold-deg X] [--rate-threshold-deg-s Y]
                   [--metric off_vertical|rate] [--cpu-devices N]
@@ -43,7 +43,11 @@ def add_parser(sub) -> None:
     p.add_argument("--preset", required=True, help="preset name: nwl or quetzal1")
     p.add_argument("--n", type=int, required=True, help="number of members")
     p.add_argument(
-        "--orbits", type=int, required=True, help="length of each member's run, whole orbits"
+        "--orbits",
+        type=float,
+        required=True,
+        help="length of each member's run, orbits (at least 1; a partial last orbit counts for "
+        "the settling times, not for the per-orbit envelopes)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     p.add_argument(
@@ -191,7 +195,7 @@ def run(args) -> int:
     except ValueError as exc:
         message = str(exc)
         for field, flag in names.items():
-            if message.startswith(f"{field}:"):
+            if message.startswith((f"{field}:", f"{field} ")):
                 message = flag + message[len(field) :]
                 break
         return fail(

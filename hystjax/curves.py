@@ -357,6 +357,71 @@ def curve_end_abscissae(curves: ReferenceCurves, samples: int = 4001) -> np.ndar
     return ends
 
 
+def _bisect(fn, lo: float, hi: float, steps: int = 60) -> float:
+    """The point in [lo, hi] where ``fn`` changes sign (fn(lo) <= 0 < fn(hi) or the reverse),
+    by bisection."""
+    f_lo = fn(lo) > 0
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        if (fn(mid) > 0) == f_lo:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _loop_crossings(c1: np.ndarray, h_tip: float, tol: float, samples: int):
+    """Where the major loop's ascending branch lies above its descending branch by more than
+    ``tol`` (G): a list of (h_from, h_to, excess, h_at) in Oe and G, |H| in [h_from, h_to],
+    largest excess B_up - B_down at |H| = h_at. The excess g(H) = B_1(H_tip + H) + B_1(H_tip - H)
+    is even in H, so only H in [0, H_tip] is searched."""
+
+    def excess(h):
+        polyval = np.polynomial.polynomial.polyval
+        return polyval(h_tip + h, c1) + polyval(h_tip - h, c1)
+
+    h = np.linspace(0.0, h_tip, samples)
+    bad = excess(h) > tol
+    out = []
+    i = 0
+    while i < samples:
+        if not bad[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < samples and bad[j + 1]:
+            j += 1
+        def over(x):
+            return excess(x) - tol
+
+        h_from = 0.0 if i == 0 else _bisect(over, h[i - 1], h[i])
+        h_to = h_tip if j == samples - 1 else _bisect(over, h[j], h[j + 1])
+        k = i + int(np.argmax(excess(h[i:j + 1])))
+        fine = np.linspace(h[max(k - 1, 0)], h[min(k + 1, samples - 1)], 201)
+        g = excess(fine)
+        out.append((h_from, h_to, float(np.max(g)), float(fine[int(np.argmax(g))])))
+        i = j + 1
+    return out
+
+
+def _begin_fields(c1: np.ndarray, a0: np.ndarray, h_tip: float, samples: int) -> np.ndarray:
+    """Field H_begin (Oe) at which the descending major branch B_down(H) = -B_1(H_tip - H)
+    first (from the tip down) reaches each flux density in ``a0`` (G): H_tip - X with X the
+    smallest translated field at which curve 1 reaches -a0; NaN where it never does."""
+    x = np.linspace(0.0, 2.0 * h_tip, samples)
+    b1 = np.polynomial.polynomial.polyval(x, c1)
+    out = np.full(a0.shape, np.nan)
+    for n, level in enumerate(-a0):
+        hit = np.nonzero(b1 >= level)[0]
+        if not hit.size:
+            continue
+        i = hit[0]
+        xe = 0.0 if i == 0 else _bisect(
+            lambda v, level=level: np.polynomial.polynomial.polyval(v, c1) - level, x[i - 1], x[i])
+        out[n] = h_tip - xe
+    return out
+
+
 def check_curves(curves: ReferenceCurves, samples: int = 4001) -> list[str]:
     """Report (do not refuse) the features of a table that will make traced curves unphysical.
 
@@ -365,6 +430,22 @@ def check_curves(curves: ReferenceCurves, samples: int = 4001) -> list[str]:
     reach the abscissa of the end point of the unextrapolated curve immediately below"); curve 1
     up to 2 H_tip. Over that usable range each branch should be non-decreasing, and the curve
     above should stay above the curve below.
+
+    The major loop itself must not cross itself. Its ascending branch is curve 1,
+    B_up(H) = B_1(H + H_tip), and its descending branch is, as the tracer takes it (the D-A index
+    flips the signs of H and B), the ascending branch turned through 180 degrees,
+    B_down(H) = -B_1(H_tip - H); the ascending branch lies above the descending one where
+    B_1(H_tip + H) + B_1(H_tip - H) > 0 (even in H, so such a crossing shows at H and at -H).
+    There the loop's area is negative and a curve that begins on the descending branch begins
+    outside the loop, below the ascending branch. Both branches meet at the tips by construction
+    (curve 1 runs from -B_tip to B_tip), so the tolerance is that of rounding: 1e-9 B_tip, the
+    same as for the slope and order checks (evaluating a degree-7 curve of the shipped tables in
+    float64 errs by at most 7 eps sum_j |a_j| X^j, about 1e-7 G or 1e-11 B_tip; a crossing left
+    by a fit is of the order of its residuals, tens of G), plus the amounts by which curve 1
+    misses the two tips (a miss over 1e-6 B_tip is a finding of its own). A finding names the
+    range of |H| (Oe), the largest excess B_up - B_down (G) and the reference curves that begin
+    there. A reference curve 2..K-1 that begins at or above B_tip begins outside the loop too
+    (only the top curve may: it is used above the highest curve that begins inside).
 
     Returns:
         One line per finding; an empty list when nothing was found.
@@ -382,6 +463,27 @@ def check_curves(curves: ReferenceCurves, samples: int = 4001) -> list[str]:
         )
     if np.any(coeffs[-1, 1:] != 0.0):
         findings.append(f"curve {K} (the top curve) is not a horizontal line")
+    tol = 1e-9 * b_tip + abs(end1 - b_tip) + abs(coeffs[0, 0] + b_tip)
+    crossings = _loop_crossings(coeffs[0], h_tip, tol, samples)
+    if crossings:
+        begins = _begin_fields(coeffs[0], coeffs[1:-1, 0], h_tip, samples)
+        ranges = " and ".join(f"[{a:.4g}, {b:.4g}]" for a, b, _, _ in crossings)
+        worst = max(crossings, key=lambda c: c[2])
+        outside = [f"curve {n + 2} (at H = {hb:.4g} Oe)" for n, hb in enumerate(begins)
+                   if np.isfinite(hb) and any(a <= abs(hb) <= b for a, b, _, _ in crossings)]
+        findings.append(
+            f"the major loop crosses itself: its ascending branch B_1(H_tip + H) lies above its "
+            f"descending branch -B_1(H_tip - H) for |H| in {ranges} Oe, by up to {worst[2]:.4g} G "
+            f"(at |H| = {worst[3]:.4g} Oe)"
+            + (f"; {', '.join(outside)} begin{'s' if len(outside) == 1 else ''} on the descending "
+               "branch there, outside the loop" if outside else "")
+        )
+    for k in range(1, K - 1):
+        if coeffs[k, 0] >= b_tip:
+            findings.append(
+                f"curve {k + 1} begins at B = {coeffs[k, 0]:.6g} G, at or above the tip B_tip = "
+                f"{b_tip:.6g} G: outside the major loop (only the top curve {K} may)"
+            )
     usable = np.empty(K)
     usable[0] = 2.0 * h_tip
     for k in range(1, K):

@@ -60,6 +60,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from . import precision
 from .curves import ReferenceCurves, polyval
 
 #: Default stack capacity (entries per rod). Measured with ``benchmarks/bench_hysteresis.py`` on
@@ -232,7 +233,10 @@ def init_rod(
         initial_increment: the artificial field increment before the initial time (eq. 30), Oe;
             only its sign is used. Zero means descending (eq. 31).
         capacity: stack capacity (static Python int, >= 4).
+
+    Warns once per process when JAX's float64 is off (:func:`hystjax.precision.check`).
     """
+    precision.check()
     if capacity < 4:
         raise ValueError(f"capacity must be at least 4 stack entries, got {capacity}")
     h0 = jnp.asarray(h0, dtype=jnp.result_type(curves.coefficients.dtype, h0))

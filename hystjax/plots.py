@@ -1,4 +1,5 @@
-"""Plots of a simulation a user wants to look at (matplotlib, written atomically as PNG)."""
+"""Plots of a simulation a user wants to look at. Each function returns a matplotlib Figure (a
+notebook shows it) and, given a path, also writes it atomically as an image."""
 
 from __future__ import annotations
 
@@ -37,43 +38,146 @@ def save_figure(fig, path) -> Path:
     return target
 
 
-def plot_angles(obs: dict, path, title: str = "") -> None:
-    """The report's classical Euler angles, roll/pitch/yaw and the off-vertical angle against
-    orbit number."""
+#: Above this many samples a time series is drawn as its min-max band over :data:`BAND_BINS`
+#: equal time bins (a line of thousands of oscillations is a solid block).
+BAND_SAMPLES = 1500
+BAND_BINS = 400
+
+
+def unwrap_deg(values) -> np.ndarray:
+    """An angle series (deg) without its +-180 deg jumps: each step is taken the short way round,
+    so a yaw that keeps turning grows past 180 deg. NaN samples (the singular case of the
+    classical Euler angles) stay NaN and the series continues across them."""
+    y = np.array(values, dtype=np.float64)
+    ok = np.isfinite(y)
+    if np.count_nonzero(ok) > 1:
+        y[ok] = np.unwrap(y[ok], period=360.0)
+    return y
+
+
+def draw_series(ax, x, y, *, color, label=None, lw=0.8):
+    """A line, or for more than :data:`BAND_SAMPLES` samples the min-max band of ``y`` over
+    :data:`BAND_BINS` equal bins of ``x`` (NaNs ignored), in ``color``; returns the artist for a
+    legend."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if x.size <= BAND_SAMPLES:
+        return ax.plot(x, y, lw=lw, label=label, color=color)[0]
+    edges = np.linspace(x[0], x[-1], BAND_BINS + 1)
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, BAND_BINS - 1)
+    lo = np.full(BAND_BINS, np.nan)
+    hi = np.full(BAND_BINS, np.nan)
+    ok = np.isfinite(y)
+    np.fmin.at(lo, idx[ok], y[ok])
+    np.fmax.at(hi, idx[ok], y[ok])
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    band = ax.fill_between(mid, lo, hi, color=color, alpha=0.4, lw=0, label=None if label is None else f"{label} (range)")
+    ax.plot(mid, hi, lw=0.5, color=color)
+    ax.plot(mid, lo, lw=0.5, color=color)
+    return band
+
+
+def _orbit_label(period_s) -> str:
+    return f"orbits since release (time / Keplerian period of {period_s:.0f} s)"
+
+
+def _envelope_x(envelope) -> np.ndarray:
+    """Orbit k's maximum plotted at the orbit's end, k + 1."""
+    return np.arange(1, len(envelope) + 1)
+
+
+def plot_attitude(obs: dict, path=None, *, title: str = "", period_s: float, envelope=None):
+    """A gravity-gradient (boom) satellite's attitude against orbits: the boom's angle from the
+    local vertical with its per-orbit maximum (``envelope``, whole orbits), roll and pitch, yaw
+    (unwrapped), and the report's classical Euler angles (section 4.1.14: the 1-2-1 sequence,
+    theta1 about the local vertical R, then theta2 about the displaced P axis, the boom's angle
+    from the vertical, then theta3 about the boom X), theta1 and theta3 unwrapped. Long runs are
+    drawn as min-max bands (:func:`draw_series`). Writes ``path`` if given; returns the Figure."""
     orbit = obs["orbit"]
-    fig, axes = new_figure(3, 1, figsize=(10, 8.5), sharex=True)
-    for name in ("theta1", "theta2", "theta3"):
-        axes[0].plot(orbit, obs[name], lw=0.8, label=name)
-    axes[0].set_ylabel("classical Euler angles [deg]")
-    axes[0].legend(loc="upper right", fontsize=8)
-    for name in ("roll", "pitch", "yaw"):
-        axes[1].plot(orbit, obs[name], lw=0.8, label=name)
-    axes[1].set_ylabel("relative to local vertical [deg]")
-    axes[1].legend(loc="upper right", fontsize=8)
-    axes[2].plot(orbit, obs["off_vertical"], lw=0.8, color="k")
-    axes[2].set_ylabel("boom off vertical [deg]")
-    axes[2].set_xlabel("orbit")
+    fig, axes = new_figure(4, 1, figsize=(10, 10.5), sharex=True)
+    draw_series(axes[0], orbit, obs["off_vertical"], color="0.25", label="boom (+X) off vertical")
+    if envelope is not None and len(envelope):
+        axes[0].plot(_envelope_x(envelope), envelope, "o-", ms=2.5, lw=0.9, color="tab:red",
+                     label="max in each whole orbit")
+    axes[0].set_ylabel("boom off vertical [deg]")
+    axes[0].set_ylim(bottom=0)
+    for name, color in (("roll", "tab:blue"), ("pitch", "tab:orange")):
+        draw_series(axes[1], orbit, obs[name], label=name, color=color)
+    axes[1].set_ylabel("roll, pitch [deg]\n(orbital frame)")
+    draw_series(axes[2], orbit, unwrap_deg(obs["yaw"]), label="yaw (unwrapped)", color="tab:green")
+    axes[2].set_ylabel("yaw about the vertical [deg]\n(unwrapped)")
+    for name, color in (("theta1", "tab:blue"), ("theta3", "tab:orange")):
+        draw_series(axes[3], orbit, unwrap_deg(obs[name]), label=f"{name} (unwrapped)", color=color)
+    axes[3].set_ylabel("classical Euler angles\n1-2-1 sequence [deg]")
+    axes[3].set_xlabel(_orbit_label(period_s))
     for ax in axes:
         ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
     axes[0].set_title(title)
-    save_figure(fig, path)
+    return _finish(fig, path)
 
 
-def plot_envelope(per_orbit_max: list[float], path, title: str = "") -> None:
-    """The libration envelope: the largest off-vertical angle in each orbit."""
+def plot_rates(obs: dict, path=None, *, title: str = "", period_s: float):
+    """A magnet-stabilised satellite against orbits: the body rates per axis (inertial, body
+    axes) and the angle between its fixed magnetic moment and the geomagnetic field (0: the
+    magnet lies along the field). Long runs are drawn as min-max bands. Writes ``path`` if given;
+    returns the Figure."""
+    orbit = obs["orbit"]
+    omega = np.asarray(obs["omega"])
+    fig, axes = new_figure(2, 1, figsize=(10, 7.5), sharex=True)
+    for i, (axis, color) in enumerate(zip("xyz", ("tab:blue", "tab:orange", "tab:green"))):
+        draw_series(axes[0], orbit, omega[:, i], label=f"omega_{axis}", color=color)
+    axes[0].set_ylabel("body rate [deg/s]")
+    draw_series(axes[1], orbit, obs["magnet_field_angle"], color="tab:purple",
+                label="fixed moment to field")
+    axes[1].set_ylabel("angle between magnet\nand field [deg]")
+    axes[1].set_ylim(0, 180)
+    axes[1].set_xlabel(_orbit_label(period_s))
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0].set_title(title)
+    return _finish(fig, path)
+
+
+def plot_envelope(envelope, path=None, *, title: str = "", ylabel: str, labels=None):
+    """A per-orbit envelope (one value, or one per axis with ``labels``, for each whole orbit),
+    plotted at each orbit's end. Writes ``path`` if given; returns the Figure."""
     fig, ax = new_figure(figsize=(8, 4.5))
-    k = np.arange(len(per_orbit_max))
-    ax.plot(k, per_orbit_max, "o-", ms=3)
-    ax.set_xlabel("orbit")
-    ax.set_ylabel("max off-vertical angle in the orbit [deg]")
+    values = np.asarray(envelope, dtype=np.float64)
+    k = _envelope_x(values)
+    if values.ndim == 1:
+        ax.plot(k, values, "o-", ms=3)
+    else:
+        for i in range(values.shape[1]):
+            ax.plot(k, values[:, i], "o-", ms=3, label=None if labels is None else labels[i])
+        ax.legend(fontsize=8)
+    if not values.size:
+        ax.text(0.5, 0.5, "the run is shorter than one orbit: no whole orbit to show",
+                ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel("orbit (plotted at its end)")
+    ax.set_ylabel(ylabel)
     ax.set_ylim(bottom=0)
+    ax.xaxis.set_major_locator(_integer_locator())
     ax.grid(alpha=0.3)
-    ax.set_title(title or "libration envelope")
-    save_figure(fig, path)
+    ax.set_title(title or "envelope")
+    return _finish(fig, path)
 
 
-def plot_rods(obs: dict, curves, path, title: str = "") -> None:
-    """Each rod's traced B-H path over the reference major loop."""
+def _integer_locator():
+    from matplotlib.ticker import MaxNLocator
+
+    return MaxNLocator(integer=True)
+
+
+def _finish(fig, path):
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def plot_rods(obs: dict, curves, path=None, *, title: str = ""):
+    """Each rod's traced B-H path over the table's major loop (curve 1 ascending, and its mirror
+    image descending). Writes ``path`` if given; returns the Figure."""
     h_rod, b_rod = obs["rod_H"], obs["rod_B"]
     n = h_rod.shape[1]
     cols = min(n, 2)
@@ -98,4 +202,4 @@ def plot_rods(obs: dict, curves, path, title: str = "") -> None:
     for j in range(n, rows * cols):
         axes[j // cols][j % cols].axis("off")
     fig.suptitle(title)
-    save_figure(fig, path)
+    return _finish(fig, path)

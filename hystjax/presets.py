@@ -93,7 +93,7 @@ NWL = {
         "curves": "surrogate-aem4750",
     },
     "initial": {"roll_deg": 20.0, "pitch_deg": 30.0, "yaw_deg": 0.0, "rates_orbital_deg_s": [0.0, 0.0, 0.0]},
-    "run": {"orbits": 20.0, "dt_s": 10.0, "steps_per_save": 6, "field": "dipole", "rod_update": "report"},
+    "run": {"orbits": 200.0, "dt_s": 10.0, "steps_per_save": 6, "field": "dipole", "rod_update": "stage"},
     "assumed": {
         "orbit.apogee_km/perigee_km": "assumed 250 x 1100 km: with the 1964 field the dipole reaches "
         "0.55 Oe at perigee over the north pole (IGRF: 0.53 Oe), the report's 'about 0.55 "
@@ -110,6 +110,12 @@ NWL = {
         "SYNTHETIC surrogate 8 kG AEM 4750 data set (the report's curves are lost): tip 0.598 Oe, "
         "9231 G, like the report's 0.5924 Oe, 9200 G",
         "initial": "assumed release: 20 deg roll, 30 deg pitch, at rest in the orbital frame",
+        "run.orbits": "200 orbits: long enough to show the rods capture the boom (the largest "
+        "off-vertical angle per orbit falls from 36 deg to about 5 deg)",
+        "run.rod_update": "stage, not the 1964 'report' coupling, which is first order in dt and "
+        "biases the damping: over 5 orbits at dt 10 s 'report' takes 5.3 % more energy out of the "
+        "libration than a converged run (stage at dt 0.625 s), 'stage' 0.017 % "
+        "(benchmarks/study_rod_coupling.py); select 'report' to reproduce the report's scheme",
     },
 }
 
@@ -159,6 +165,18 @@ QUETZAL1 = {
         "20.2 deg/s with 'stage' (converged)",
     },
 }
+
+#: A fixed moment above this (A m^2) makes a preset magnet-stabilised (judged by its body rate).
+MAGNET_THRESHOLD_A_M2 = 0.05
+
+
+def metric(preset: dict) -> str:
+    """What judges a preset's attitude: "rate" for a magnet-stabilised one (a fixed moment above
+    :data:`MAGNET_THRESHOLD_A_M2`: its body rates and the magnet's angle from the field),
+    "off_vertical" for a gravity-gradient one (its boom's angle from the local vertical)."""
+    moment = [float(x) for x in preset["spacecraft"]["residual_moment_A_m2"]]
+    return "rate" if math.sqrt(sum(x * x for x in moment)) > MAGNET_THRESHOLD_A_M2 else "off_vertical"
+
 
 #: The presets by name.
 PRESETS = {"nwl": NWL, "quetzal1": QUETZAL1}

@@ -25,21 +25,37 @@ _chunk_runner = jax.jit(simulator.simulate, static_argnames=("config", "num_save
 _observe = jax.jit(simulator.observe, static_argnums=1)
 
 
-def columns_of(obs: dict, num_rods: int) -> list[tuple[str, str, np.ndarray]]:
-    """Flatten observations into (column name, unit, values) with one column per quantity."""
+def _layout(shapes: dict) -> list[tuple[str, str, str, int | None]]:
+    """(column name, unit, output name, index or None) of every CSV column, from the outputs'
+    shapes (one row: scalars, or (n,) per rod or per axis)."""
     cols = []
     for name, (unit, _) in OUTPUT_UNITS.items():
-        v = np.asarray(obs[name])
-        if v.ndim == 1:
-            cols.append((name, unit, v))
+        shape = tuple(shapes[name])
+        if not shape:
+            cols.append((name, unit, name, None))
         elif name.startswith("rod_") or name in ("overflow_count", "beyond_tip_count"):
-            for i in range(v.shape[1]):
-                base = name[4:] if name.startswith("rod_") else name
-                cols.append((f"rod{i + 1}_{base}", unit, v[:, i]))
+            base = name[4:] if name.startswith("rod_") else name
+            cols.extend((f"rod{i + 1}_{base}", unit, name, i) for i in range(shape[0]))
         else:
-            for i in range(v.shape[1]):
-                cols.append((f"{name}_{_AXES[i]}", unit, v[:, i]))
+            cols.extend((f"{name}_{_AXES[i]}", unit, name, i) for i in range(shape[0]))
     return cols
+
+
+def columns_of(obs: dict) -> list[tuple[str, str, np.ndarray]]:
+    """Flatten observations (a leading time axis) into (column name, unit, values) with one
+    column per quantity."""
+    arrays = {name: np.asarray(obs[name]) for name in OUTPUT_UNITS}
+    layout = _layout({name: a.shape[1:] for name, a in arrays.items()})
+    return [(col, unit, arrays[name] if i is None else arrays[name][:, i])
+            for col, unit, name, i in layout]
+
+
+def column_count(params: SimParams, config: SimConfig) -> int:
+    """The number of columns of ``trajectory.csv`` for these parameters (shapes only; nothing is
+    computed)."""
+    state = jax.eval_shape(lambda p: simulator.initial_state(p, config), params)
+    shapes = jax.eval_shape(lambda p, s: simulator.observe(p, config, s), params, state)
+    return len(_layout({name: shapes[name].shape for name in OUTPUT_UNITS}))
 
 
 def _format_rows(cols, start, stop) -> str:
@@ -56,53 +72,90 @@ def _fmt(value) -> str:
     return "nan" if math.isnan(value) else repr(value)
 
 
+class RunInterrupted(Exception):
+    """A run stopped by SIGINT or SIGTERM between two chunks.
+
+    Attributes:
+        steps_done: accepted steps finished (and written, with ``csv_path``).
+        rows_written: data rows in the ``.partial`` CSV (the initial state included).
+        partial_path: the ``.partial`` CSV holding them, or None without ``csv_path``.
+    """
+
+    def __init__(self, steps_done: int, rows_written: int, partial_path: Path | None):
+        super().__init__(f"interrupted after {steps_done} steps")
+        self.steps_done = steps_done
+        self.rows_written = rows_written
+        self.partial_path = partial_path
+
+
 def run(
     params: SimParams,
     config: SimConfig,
     state: SimState,
-    num_saves: int,
+    num_steps: int,
     *,
     chunk_saves: int | None = None,
     progress: bool = True,
     csv_path: str | os.PathLike | None = None,
+    comments: dict | None = None,
 ):
-    """Run ``num_saves`` saves (of ``config.steps_per_save`` steps) in chunks.
+    """Run exactly ``num_steps`` accepted steps in chunks, saving every ``config.steps_per_save``
+    steps and after the last step (a shorter last block when ``steps_per_save`` does not divide
+    ``num_steps``).
 
     With ``csv_path``, each finished chunk's rows are appended to ``csv_path + ".partial"`` as soon
-    as the chunk completes, and the file is renamed to ``csv_path`` at the end: an interrupted run
-    keeps every finished row in the ``.partial`` file.
+    as the chunk completes, after the ``# key: value`` lines of ``comments``
+    (:func:`hystjax.fieldio.comment_lines`) and the header, and the file is renamed to
+    ``csv_path`` at the end. A SIGINT (KeyboardInterrupt) between chunks raises
+    :class:`RunInterrupted`, and the ``.partial`` file keeps every finished row.
 
     Returns ``(final_state, observations)`` with numpy arrays (initial state first, so each has
-    ``num_saves + 1`` rows).
+    ``ceil(num_steps / steps_per_save) + 1`` rows).
     """
+    from .fieldio import comment_lines
+
+    k = config.steps_per_save
+    num_steps = int(num_steps)
+    if num_steps < 1:
+        raise ValueError(f"num_steps must be at least 1, got {num_steps}")
+    num_saves = math.ceil(num_steps / k)
     if chunk_saves is None:
         chunk_saves = max(1, min(num_saves, 200))
-    chunks = max(1, math.ceil(num_saves / chunk_saves))
+    chunk_steps = chunk_saves * k
+    chunks = math.ceil(num_steps / chunk_steps)
     first = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], _observe(params, config, state))
     pieces = [first]
-    num_rods = params.spacecraft.num_rods
-    cols_header = columns_of(first, num_rods)
+    cols_header = columns_of(first)
     partial = None
+    rows = 1
     if csv_path is not None:
         partial = Path(str(csv_path) + ".partial")
         header = ",".join(f"{n} [{u}]" for n, u, _ in cols_header)
-        partial.write_text(header + "\n" + _format_rows(cols_header, 0, 1))
+        partial.write_text(comment_lines(comments or {}) + header + "\n"
+                           + _format_rows(cols_header, 0, 1))
     bar = _progress(chunks, progress)
     done = 0
-    for _ in range(chunks):
-        n_valid = min(chunk_saves, num_saves - done)
-        state, obs = _chunk_runner(params, config, state, num_saves=chunk_saves, num_valid=n_valid)
-        obs = jax.tree_util.tree_map(lambda x: np.asarray(x)[:n_valid], obs)
-        pieces.append(obs)
-        done += n_valid
-        if partial is not None:
-            with partial.open("a") as fh:
-                fh.write(_format_rows(columns_of(obs, num_rods), 0, n_valid))
-                fh.flush()
-                os.fsync(fh.fileno())
-        bar.update(1)
-        if not np.all(np.isfinite(np.asarray(state.omega))):
-            break  # no point in integrating NaNs; the health check reports it
+    try:
+        for _ in range(chunks):
+            n_valid = min(chunk_steps, num_steps - done)
+            state, obs = _chunk_runner(params, config, state, num_saves=chunk_saves,
+                                       num_valid=n_valid)
+            n_rows = math.ceil(n_valid / k)
+            obs = jax.tree_util.tree_map(lambda x: np.asarray(x)[:n_rows], obs)
+            pieces.append(obs)
+            done += n_valid
+            if partial is not None:
+                with partial.open("a") as fh:
+                    fh.write(_format_rows(columns_of(obs), 0, n_rows))
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            rows += n_rows
+            bar.update(1)
+            if not np.all(np.isfinite(np.asarray(state.omega))):
+                break  # no point in integrating NaNs; the health check reports it
+    except KeyboardInterrupt:
+        bar.close()
+        raise RunInterrupted(done, rows, partial) from None
     bar.close()
     if partial is not None:
         os.replace(partial, csv_path)
@@ -155,11 +208,74 @@ def raise_health(h: dict) -> None:
                       "do not cover the orbit's field.", RuntimeWarning, stacklevel=2)
 
 
-def per_orbit_max(orbit_number: np.ndarray, values: np.ndarray) -> list[float]:
+def steps_for(orbits: float, period_s: float, dt_s: float) -> int:
+    """The number of accepted steps of ``dt_s`` (s) closest to ``orbits`` orbit periods of
+    ``period_s`` (s), at least 1: the run ends within half a step of the time asked for."""
+    return max(1, int(round(orbits * period_s / dt_s)))
+
+
+def whole_orbits(orbit_number: np.ndarray, dt_s: float, period_s: float) -> int:
+    """The number of whole orbits a run covers: orbit k (the samples with orbit number in
+    (k, k+1]) counts when the run reaches k + 1 to within half a step of ``dt_s`` (s) in orbits
+    of ``period_s`` (s), the rounding of :func:`steps_for`."""
+    last = float(np.asarray(orbit_number)[-1])
+    return int(math.floor(last + 0.5 * dt_s / period_s + 1e-9))
+
+
+def per_orbit_max(orbit_number: np.ndarray, values: np.ndarray, orbits: int | None = None) -> list[float]:
     """The largest value within each orbit k, the samples with orbit number in (k, k+1] (the
-    first orbit also takes the initial sample); a partial last orbit is included."""
-    k = np.maximum(np.ceil(np.asarray(orbit_number)) - 1, 0).astype(int)
-    return [float(np.nanmax(values[k == i])) for i in range(int(k.max()) + 1) if np.any(k == i)]
+    first orbit also takes the initial sample), for k < ``orbits`` (default: every orbit with a
+    sample; pass :func:`whole_orbits` so that a partial last orbit, whose maximum is not an
+    orbit's maximum, is left out)."""
+    k = np.maximum(np.ceil(np.asarray(orbit_number) - 1e-9) - 1, 0).astype(int)
+    n = int(k.max()) + 1 if orbits is None else int(orbits)
+    values = np.asarray(values)
+    return [float(np.nanmax(values[k == i], axis=0)) if values.ndim == 1 else
+            np.nanmax(values[k == i], axis=0).tolist() for i in range(n) if np.any(k == i)]
+
+
+def envelopes(obs: dict, metric: str, whole: int) -> dict:
+    """The per-orbit figures that judge a run, over its ``whole`` orbits (:func:`whole_orbits`):
+    for ``metric`` "off_vertical" the largest boom off-vertical angle in each orbit (deg); for
+    "rate" the largest |omega| per body axis in each orbit (deg/s) and the mean angle between
+    the fixed moment and the field in each orbit (deg); both also over the whole run."""
+    orbit = np.asarray(obs["orbit"])
+    if metric == "off_vertical":
+        values = np.asarray(obs["off_vertical"])
+        return {"off_vertical_max_deg_per_orbit": per_orbit_max(orbit, values, whole),
+                "off_vertical_max_deg_run": float(np.nanmax(values))}
+    if metric != "rate":
+        raise ValueError(f"metric must be 'off_vertical' or 'rate', got {metric!r}")
+    rates = np.abs(np.asarray(obs["omega"]))
+    angle = np.asarray(obs["magnet_field_angle"])
+    k = np.maximum(np.ceil(orbit - 1e-9) - 1, 0).astype(int)
+    return {"body_rate_max_deg_s_per_orbit": per_orbit_max(orbit, rates, whole),
+            "magnet_field_angle_mean_deg_per_orbit": [float(np.nanmean(angle[k == i]))
+                                                      for i in range(whole) if np.any(k == i)],
+            "body_rate_max_deg_s_run": np.nanmax(rates, axis=0).tolist(),
+            "magnet_field_angle_mean_deg_run": float(np.nanmean(angle))}
+
+
+def headline(obs: dict, metric: str, judged: dict) -> str:
+    """One line that says how the run went (from :func:`envelopes`): first and last whole orbit."""
+    span = f"{float(np.asarray(obs['orbit'])[-1]):.2f} orbits"
+    if metric == "off_vertical":
+        env = judged["off_vertical_max_deg_per_orbit"]
+        if not env:
+            return (f"the run ({span}) is shorter than one orbit; max off-vertical angle over it "
+                    f"{judged['off_vertical_max_deg_run']:.1f} deg")
+        return (f"max off-vertical angle per whole orbit: first {env[0]:.1f} deg, last "
+                f"{env[-1]:.1f} deg (orbit {len(env)})")
+    env = judged["body_rate_max_deg_s_per_orbit"]
+    fmt = lambda v: ", ".join(f"{x:.2f}" for x in v)  # noqa: E731
+    if not env:
+        return (f"the run ({span}) is shorter than one orbit; max body rate over it (x, y, z) "
+                f"{fmt(judged['body_rate_max_deg_s_run'])} deg/s; magnet-field angle, mean over "
+                f"it: {judged['magnet_field_angle_mean_deg_run']:.1f} deg")
+    angle = judged["magnet_field_angle_mean_deg_per_orbit"]
+    return (f"max body rate per whole orbit (x, y, z): first {fmt(env[0])} deg/s, last "
+            f"{fmt(env[-1])} deg/s (orbit {len(env)}); magnet-field angle, mean over the last "
+            f"orbit: {angle[-1]:.1f} deg")
 
 
 def write_summary(path, summary: dict) -> None:

@@ -18,11 +18,15 @@ that in modern form:
 
 Two rod-coupling variants (``SimConfig.rod_update``):
 
-* ``"report"`` (the 1964 scheme): every RK4 stage uses the rods' flux density from the last
-  accepted step; the histories advance once per step, at its end. First order in dt.
-* ``"stage"``: every stage evaluates B along the present curve at that stage's field
-  (:func:`~hystjax.hysteresis.peek_flux_density`) without committing history; the history is
-  committed once per step at its end, as before. Higher order.
+* ``"stage"`` (the default): every stage evaluates B along the present curve at that stage's
+  field (:func:`~hystjax.hysteresis.peek_flux_density`) without committing history; the history
+  is committed once per step at its end, as the report does. Order about 3.5 in the magnetic
+  work (nwl, 5 orbits: relative error 1.7e-4 at dt 10 s, 1.4e-5 at 5 s;
+  ``benchmarks/study_rod_coupling.py``).
+* ``"report"`` (the 1964 scheme, section 4.2.1): every RK4 stage uses the rods' flux density
+  from the last accepted step; the histories advance once per step, at its end. First order in
+  dt, and biased: on the same run it takes 5.3 % too much energy out of the libration at dt 10 s
+  and 2.0 % at 5 s. Select it to reproduce the report.
 
 Units: SI throughout (s, rad, kg m^2, N m, A m^2, T), except the rods' field H (Oe) and flux
 density B (G), which the hysteresis model uses. In free space H [Oe] = 1e4 x B_earth [T].
@@ -102,7 +106,7 @@ class SimConfig:
         steps_per_save: accepted steps between saved observations.
         field: "dipole" (tilted centred dipole from IGRF's first-degree terms) or "igrf"
             (IGRF-14 to degree 13 with secular variation).
-        rod_update: "report" or "stage" (see the module docstring).
+        rod_update: "stage" (default) or "report" (see the module docstring).
         capacity: reversal-stack capacity per rod.
         gravity_gradient: include the gravity-gradient torque.
         magnetic: include the magnetic torques (rods and residual moment).
@@ -111,7 +115,7 @@ class SimConfig:
     dt: float = 10.0
     steps_per_save: int = 6
     field: str = "dipole"
-    rod_update: str = "report"
+    rod_update: str = "stage"
     capacity: int = DEFAULT_CAPACITY
     gravity_gradient: bool = True
     magnetic: bool = True
@@ -310,11 +314,22 @@ def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
         "latitude": deg(lat),
         "longitude": deg(lon),
         "altitude": alt * 1e-3,
+        "magnet_field_angle": deg(_angle_between(params.spacecraft.residual_moment, b_body)),
         "kinetic_energy": 0.5 * state.omega @ inertia @ state.omega,
         "magnetic_work": state.work,
         "overflow_count": state.rods.overflow_count,
         "beyond_tip_count": state.rods.beyond_tip_count,
     }
+
+
+def _angle_between(a, b):
+    """Angle between two vectors, rad, in [0, pi]; NaN when ``a`` is zero. Written with atan2 and
+    double ``where``s so that its gradient is finite wherever the angle is defined."""
+    cross = jnp.cross(a, b)
+    sq = jnp.sum(cross**2)
+    ok = sq > 0
+    sin = jnp.where(ok, jnp.sqrt(jnp.where(ok, sq, 1.0)), 0.0)
+    return jnp.where(jnp.any(a != 0), jnp.arctan2(sin, jnp.dot(a, b)), jnp.nan)
 
 
 #: Name -> (unit, description) of every output of :func:`observe`.
@@ -339,6 +354,8 @@ OUTPUT_UNITS = {
     "latitude": ("deg", "geodetic latitude"),
     "longitude": ("deg", "longitude"),
     "altitude": ("km", "altitude above the WGS-84 ellipsoid"),
+    "magnet_field_angle": ("deg", "angle between the fixed magnetic moment and the geomagnetic "
+                           "field (0: along it); NaN without a fixed moment"),
     "kinetic_energy": ("J", "rotational kinetic energy (inertial rates)"),
     "magnetic_work": ("J", "magnetic work relative to the orbiting frame since t = 0"),
     "overflow_count": ("1", "reversal-stack overflows of each rod so far"),
@@ -354,21 +371,27 @@ def simulate(params: SimParams, config: SimConfig, state: SimState, num_saves: i
     block is checkpointed: reverse-mode memory grows with ``num_saves``, not with steps.
     Pure and traceable (``num_saves`` static): jit it, vmap it over initial states or params.
 
-    ``num_valid`` (optional, may be traced): only the first ``num_valid`` blocks advance the
-    state; later ones repeat it. This lets a driver run chunks of one compiled length.
+    ``num_valid`` (optional, may be traced): only the first ``num_valid`` steps advance the
+    state; later ones repeat it. A driver runs chunks of one compiled length this way and ends a
+    run on any step, not only at the end of a block: the observation of a block that is cut
+    short is the state after its last valid step.
     """
+    k = config.steps_per_save
 
     @jax.checkpoint
-    def block(state):
-        state, _ = jax.lax.scan(lambda s, _: (step(params, config, s), None), state, None,
-                                length=config.steps_per_save)
+    def block(state, i):
+        def one(s, j):
+            new = step(params, config, s)
+            if num_valid is not None:
+                keep = i * k + j < num_valid
+                new = jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b), new, s)
+            return new, None
+
+        state, _ = jax.lax.scan(one, state, jnp.arange(k))
         return state
 
     def outer(state, i):
-        new = block(state)
-        if num_valid is not None:
-            keep = i < num_valid
-            new = jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b), new, state)
+        new = block(state, i)
         return new, observe(params, config, new)
 
     return jax.lax.scan(outer, state, jnp.arange(num_saves))

@@ -49,7 +49,10 @@ the orbit's blocks of ``steps_per_save`` steps (each block the simulator's check
 of :func:`hystjax.simulator.step`). Nothing of the trajectory is stored: after every block the
 off-vertical angle and the body rate are sampled and reduced (per-orbit max and min, settling
 carries). The step is set so that an orbit is a whole number of blocks: dt = P / (blocks per
-orbit x steps_per_save) with the number of blocks rounded up from the requested dt.
+orbit x steps_per_save) with the number of blocks rounded up from the requested dt. A fractional
+``orbits`` (at least 1) runs its whole orbits and then the partial one, rounded to the nearest
+block: its samples feed the settling tests, not the per-orbit envelopes (a partial orbit's
+maximum is no orbit's maximum).
 
 A chunk of members is ``vmap``-ped and its batch is sharded over all devices (``jax.devices()``,
 one mesh axis ``"members"``, :class:`jax.sharding.NamedSharding`): the chunk is padded to a
@@ -63,12 +66,13 @@ Over long runs a tumbling member amplifies such ulp-level differences like any c
 **Results per member** (:data:`MEMBER_FIELDS`, units in the names). The off-vertical angle is the
 angle between the boom +X and the zenith, the report's theta2 = acos(E11) (section 4.1.14, eq. 1).
 The settling time is the first sample time from which the off-vertical angle stays below
-``angle_threshold_deg`` for one whole orbit (inf if it never does within the run);
-the final libration amplitude (max off-vertical over the last orbit), ``inverted`` (the boom
-captured upside-down: the off-vertical angle stayed above 180 deg - ``angle_threshold_deg`` over
-the whole last orbit), the per-orbit envelopes, the same settling test on the body rate |omega|
-(inertial, deg/s) against ``rate_threshold_deg_s``, and health counters (rod stack overflows and
-beyond-tip samples, deepest stack sampled at the block ends, a non-finite state).
+``angle_threshold_deg`` for one whole orbit (inf if it never does within the run, a partial
+last orbit included); the final libration amplitude (max off-vertical over the last whole orbit),
+``inverted`` (the boom captured upside-down: the off-vertical angle stayed above 180 deg -
+``angle_threshold_deg`` over the last whole orbit), the envelopes of the whole orbits (one entry
+each), the same settling test on the body rate |omega| (inertial, deg/s) against
+``rate_threshold_deg_s``, and health counters (rod stack overflows and beyond-tip samples, deepest
+stack sampled at the block ends, a non-finite state).
 
 **Which metric applies.** A gravity-gradient vehicle (nwl) is judged by the off-vertical angle. A
 magnet-stabilised one (quetzal1: a magnet along +Z) has no preferred vertical: its boom angle is
@@ -80,8 +84,10 @@ else ``"off_vertical"``. Both are always computed.
 **Files** (``run_sweep(spec, out)`` / ``hystjax sweep --out DIR``): ``manifest.json`` (format,
 version, seed, preset data, n, orbits, chunk size, distributions, settings, chunks done),
 ``chunk-NNNNNN.npz`` (one per chunk, written atomically when it completes), and at the end
-``results.npz`` (all members), ``members.csv`` (scalar results), ``summary.json`` (statistics)
-and the plots ``settling.png``, ``envelopes.png``, ``outcomes.png``. ``resume=True`` reuses every
+``results.npz`` (all members), ``members.csv`` (scalar results under ``# key: value`` lines of
+:func:`provenance`: version, preset, seed, the reference-curve table's provenance),
+``summary.json`` (statistics and the same provenance) and the plots ``settling.png``,
+``envelopes.png``, ``outcomes.png`` (:func:`sweep_figures`). ``resume=True`` reuses every
 chunk file present and runs the rest; it refuses (ValueError, one line) when the manifest was
 written for other settings. An interruption loses at most the chunk in flight.
 
@@ -117,6 +123,7 @@ import os
 import re
 import sys
 import tempfile
+import textwrap
 from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
@@ -129,6 +136,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from . import attitude, presets, simulator
 from . import orbit as orbit_mod
 from ._files import write_text_atomic
+from .fieldio import comment_lines
 from .hysteresis import DEFAULT_CAPACITY
 from .simulator import SimConfig, SimParams, SimState
 
@@ -143,7 +151,7 @@ DRAW_BLOCK = 256
 DEFAULT_ANGLE_THRESHOLD_DEG = 15.0
 
 #: A residual moment above this (A m^2) makes the default metric the body rate.
-MAGNET_THRESHOLD_A_M2 = 0.05
+MAGNET_THRESHOLD_A_M2 = presets.MAGNET_THRESHOLD_A_M2
 
 _DEG = math.pi / 180.0
 
@@ -411,7 +419,9 @@ class SweepSpec:
     Attributes:
         preset: a preset name (:data:`hystjax.presets.PRESETS`) or a preset dict.
         n: number of members.
-        orbits: length of every member's run, whole orbits (Keplerian periods).
+        orbits: length of every member's run, orbits (Keplerian periods), at least 1; a
+            fraction runs a partial last orbit (rounded to a whole block) that the settling tests
+            see and the per-orbit envelopes do not. An integral value is stored as an int.
         seed: the sweep's seed (0 <= seed < 2**32).
         vary: ``{field: DIST}`` (text or parsed), see the module docstring; or "FIELD=DIST" items.
         chunk: members per chunk (one file each; the batch run at once across the devices).
@@ -427,7 +437,7 @@ class SweepSpec:
 
     preset: str | dict = "nwl"
     n: int = 100
-    orbits: int = 10
+    orbits: int | float = 10
     seed: int = 0
     vary: dict | tuple = ()
     chunk: int = 64
@@ -445,7 +455,7 @@ class SweepSpec:
         object.__setattr__(self, "preset", preset)
         object.__setattr__(self, "vary", parse_vary(self.vary or {}))
         _check_int("n", self.n, 1, 2**31 - 1)
-        _check_int("orbits", self.orbits, 1, 10**7)
+        object.__setattr__(self, "orbits", _check_orbits(self.orbits))
         _check_int("seed", self.seed, 0, 2**32 - 1)
         _check_int("chunk", self.chunk, 1, 2**31 - 1)
         _check_int("capacity", self.capacity, 4, 2**20)
@@ -496,12 +506,48 @@ class SweepSpec:
         }
 
 
+def provenance(spec: SweepSpec) -> dict:
+    """Where a sweep's numbers come from: the hystjax version, the preset's name, the seed and the
+    preset's reference-curve table (the embedded file's name, its provenance text, the table's
+    digest). Written into ``manifest.json``, ``summary.json`` and ``members.csv``."""
+    name = str(spec.preset["spacecraft"]["curves"])
+    curves_file = presets.embedded_curves_file(name)
+    return {
+        "hystjax_version": _version(),
+        "preset": spec.preset_name,
+        "seed": spec.seed,
+        "curves": name,
+        "curves_sha256": _curves_digest(curves_file.curves),
+        "curves_provenance": curves_file.provenance,
+    }
+
+
 def _curves_digest(curves) -> str:
     """A digest of the rods' reference-curve table (its file can change under a preset's name)."""
     h = hashlib.sha256()
     for a in (curves.coefficients, curves.h_tip, curves.b_tip):
         h.update(np.ascontiguousarray(np.asarray(a, np.float64)).tobytes())
     return h.hexdigest()[:16]
+
+
+def _check_orbits(value) -> int | float:
+    """A run length in orbits: a real number in [1, 1e7], an int when integral (so a manifest's
+    key and digest are the same whether 3 or 3.0 was given)."""
+    text = repr(value)
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        value = float(value)
+        text = repr(int(value)) if value.is_integer() else repr(value)
+        if not math.isfinite(value):
+            raise ValueError(f"orbits {text}: must be a finite number of orbits")
+        if value <= 0:
+            raise ValueError(f"orbits {text}: must be positive, at least one whole orbit")
+        if value < 1:
+            raise ValueError(
+                f"orbits {text}: less than one whole orbit; the per-orbit envelopes need at least 1"
+            )
+        if value <= 10**7:
+            return int(value) if value.is_integer() else value
+    raise ValueError(f"orbits {text}: must be a number of orbits in [1, 10000000]")
 
 
 def _check_int(name, value, lo, hi):
@@ -515,20 +561,19 @@ def _version() -> str:
     return __version__
 
 
-def default_metric(preset: dict) -> str:
-    """ "rate" for a magnet-stabilised preset (residual moment above
-    :data:`MAGNET_THRESHOLD_A_M2`), else "off_vertical"."""
-    moment = np.asarray(preset["spacecraft"]["residual_moment_A_m2"], float)
-    return "rate" if np.linalg.norm(moment) > MAGNET_THRESHOLD_A_M2 else "off_vertical"
+#: "rate" for a magnet-stabilised preset, else "off_vertical" (:func:`hystjax.presets.metric`).
+default_metric = presets.metric
 
 
 @dataclasses.dataclass(frozen=True)
 class _Static:
-    """Hashable settings of the compiled member program."""
+    """Hashable settings of the compiled member program: ``orbits`` whole orbits of
+    ``blocks_per_orbit`` blocks, then ``tail_blocks`` (< ``blocks_per_orbit``) more."""
 
     config: SimConfig
     orbits: int
     blocks_per_orbit: int
+    tail_blocks: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -571,7 +616,9 @@ class Setup(NamedTuple):
 
 
 def prepare(spec: SweepSpec) -> Setup:
-    """Build the base parameters and the static settings of a sweep (host side)."""
+    """Build the base parameters and the static settings of a sweep (host side). The run is
+    ``spec.orbits`` orbits rounded to the nearest whole block: its whole orbits and the blocks of
+    the partial one."""
     preset = copy.deepcopy(spec.preset)
     params, config, initial, _ = presets.build(preset)
     period = float(params.orbit.period)
@@ -587,7 +634,8 @@ def prepare(spec: SweepSpec) -> Setup:
     )
     f = lambda x: jnp.asarray(np.float64(x))
     base = Base(params, f(period), f(spec.angle_threshold_deg), f(spec.rate_threshold_deg_s))
-    return Setup(base, _Static(config, spec.orbits, blocks), initial)
+    total = max(blocks, math.floor(spec.orbits * blocks + 0.5))
+    return Setup(base, _Static(config, total // blocks, blocks, total % blocks), initial)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -767,8 +815,10 @@ def _rate_deg_s(state: SimState):
 
 
 def simulate_member(base: Base, static: _Static, d: Draws) -> dict:
-    """Run one member for ``static.orbits`` orbits and reduce its samples to
-    :data:`MEMBER_FIELDS` (pure; vmap it over ``d``)."""
+    """Run one member for ``static.orbits`` whole orbits and ``static.tail_blocks`` more blocks
+    and reduce its samples to :data:`MEMBER_FIELDS` (pure; vmap it over ``d``). The tail's
+    samples feed the settling tests, the stack depth and the health counters; the per-orbit
+    envelopes and the ``final_*`` results cover the whole orbits only."""
     config = static.config
     params = member_params(base.params, d)
     state = member_initial_state(params, config, d)
@@ -809,21 +859,20 @@ def simulate_member(base: Base, static: _Static, d: Draws) -> dict:
     )
     acc0 = absorb(acc0, state)  # the initial sample belongs to the first orbit
 
+    def one_block(c, _):
+        s, acc = c
+        s = block(s)
+        return (s, absorb(acc, s)), None
+
     def one_orbit(carry, _):
-        s, acc = carry
-
-        def one_block(c, _):
-            s, acc = c
-            s = block(s)
-            return (s, absorb(acc, s)), None
-
-        (s, acc), _ = jax.lax.scan(one_block, (s, acc), None, length=static.blocks_per_orbit)
+        (s, acc), _ = jax.lax.scan(one_block, carry, None, length=static.blocks_per_orbit)
         emitted = (acc["max_ang"], acc["min_ang"], acc["max_rate"], acc["max_axes"])
         return (s, dict(acc, **fresh)), emitted
 
-    (final, acc), (env_max, env_min, env_rate, env_axes) = jax.lax.scan(
+    whole, (env_max, env_min, env_rate, env_axes) = jax.lax.scan(
         one_orbit, (state, acc0), None, length=static.orbits
     )
+    (final, acc), _ = jax.lax.scan(one_block, whole, None, length=static.tail_blocks)
     finite = jnp.all(
         jnp.stack(
             [
@@ -864,41 +913,47 @@ MEMBER_FIELDS = {
         "s",
         (
             "first time the off-vertical angle stays below the threshold for a "
-            "whole orbit; inf if never within the run"
+            "whole orbit; inf if never within the run (a partial last orbit included)"
         ),
     ),
     "settling_time_orbits": ("orbits", "the same in orbit periods"),
     "rate_settling_time_s": (
         "s",
-        "first time |omega| stays below the rate threshold for a whole orbit; inf if never",
+        (
+            "first time |omega| stays below the rate threshold for a whole orbit; inf if never "
+            "within the run (a partial last orbit included)"
+        ),
     ),
     "rate_settling_time_orbits": ("orbits", "the same in orbit periods"),
-    "final_amplitude_deg": ("deg", "max off-vertical angle over the last orbit"),
-    "final_min_off_vertical_deg": ("deg", "min off-vertical angle over the last orbit"),
+    "final_amplitude_deg": ("deg", "max off-vertical angle over the last whole orbit"),
+    "final_min_off_vertical_deg": ("deg", "min off-vertical angle over the last whole orbit"),
     "final_amplitude_about_captured_deg": (
         "deg",
-        ("max distance from the captured vertical (upright or inverted) over the last orbit"),
+        "max distance from the captured vertical (upright or inverted) over the last whole orbit",
     ),
     "inverted": (
         "bool",
-        "boom captured upside-down: off-vertical >= 180 - threshold over the whole last orbit",
+        "boom captured upside-down: off-vertical >= 180 - threshold over the last whole orbit",
     ),
-    "final_rate_deg_s": ("deg/s", "max |omega| (inertial body rate) over the last orbit"),
-    "envelope_max_off_vertical_deg": ("deg", "(orbits,) max off-vertical angle in each orbit"),
-    "envelope_min_off_vertical_deg": ("deg", "(orbits,) min off-vertical angle in each orbit"),
-    "envelope_max_rate_deg_s": ("deg/s", "(orbits,) max |omega| in each orbit"),
+    "final_rate_deg_s": ("deg/s", "max |omega| (inertial body rate) over the last whole orbit"),
+    "envelope_max_off_vertical_deg": (
+        "deg",
+        "(whole orbits,) max off-vertical angle in each whole orbit (a partial one has none)",
+    ),
+    "envelope_min_off_vertical_deg": (
+        "deg",
+        "(whole orbits,) min off-vertical angle in each whole orbit",
+    ),
+    "envelope_max_rate_deg_s": ("deg/s", "(whole orbits,) max |omega| in each whole orbit"),
     "envelope_max_axis_rate_deg_s": (
         "deg/s",
-        "(orbits, 3) max |omega_x|, |omega_y|, |omega_z| in each orbit",
+        "(whole orbits, 3) max |omega_x|, |omega_y|, |omega_z| in each whole orbit",
     ),
     "initial_off_vertical_deg": ("deg", "off-vertical angle at release"),
     "initial_rate_deg_s": ("deg/s", "|omega| (inertial) at release"),
     "overflow_count": ("1", "(rods,) reversal-stack overflows of each rod"),
     "beyond_tip_count": ("1", "(rods,) accepted steps at or beyond the major-loop tip, each rod"),
-    "max_stack_depth": (
-        "1",
-        "(rods,) deepest reversal stack of each rod, sampled at the block ends",
-    ),
+    "max_stack_depth": ("1", "(rods,) deepest reversal stack of each rod, at the block ends"),
     "nonfinite": ("bool", "the state became NaN or inf"),
     "q_bo": ("1", "(4,) initial attitude quaternion, orbital -> body, scalar first"),
     "rates_deg_s": ("deg/s", "(3,) initial body rates relative to the orbital frame"),
@@ -1104,6 +1159,7 @@ def run_sweep(
             "processes": jax.process_count(),
         },
         member_fields={k: {"unit": u, "description": s} for k, (u, s) in MEMBER_FIELDS.items()},
+        provenance=provenance(spec),
     )
     if out is not None:
         out = Path(out)
@@ -1152,7 +1208,7 @@ def run_sweep(
     manifest["complete"] = True
     if out is not None and writer:
         _write_npz_atomic(out / "results.npz", members)
-        write_text_atomic(out / "members.csv", members_csv(members))
+        write_text_atomic(out / "members.csv", members_csv(members, manifest["provenance"]))
         write_text_atomic(out / "summary.json", _dumps(summary))
         if plots:
             plot_sweep(members, summary, out, title=_title(spec, setup))
@@ -1243,10 +1299,12 @@ def _percentiles(values) -> dict:
 
 
 def summarize(members: dict, spec: SweepSpec | None, *, manifest: dict | None = None) -> dict:
-    """Statistics of a sweep: fractions settled and inverted, percentiles (method "lower", so an
-    unsettled inf member makes the upper ones null in JSON) of the settling times (orbits), final
-    amplitudes and rates, health totals."""
+    """Statistics of a sweep: its settings and :func:`provenance` (from ``spec``, else the
+    manifest's), fractions settled and inverted, percentiles (method "lower", so an unsettled inf
+    member makes the upper ones null in JSON) of the settling times (orbits), final amplitudes and
+    rates, health totals."""
     meta = manifest if spec is None else spec.manifest_key()
+    origin = provenance(spec) if spec is not None else meta.get("provenance")
     n = int(np.asarray(members["member"]).size)
     st = np.asarray(members["settling_time_orbits"], float)
     rst = np.asarray(members["rate_settling_time_orbits"], float)
@@ -1263,6 +1321,7 @@ def summarize(members: dict, spec: SweepSpec | None, *, manifest: dict | None = 
         "vary": meta["vary"],
         "angle_threshold_deg": meta["angle_threshold_deg"],
         "rate_threshold_deg_s": meta["rate_threshold_deg_s"],
+        "provenance": origin,
         "fraction_settled": float(settled.mean()),
         "fraction_inverted": float(inverted.mean()),
         "fraction_upright_settled": float(upright_settled.mean()),
@@ -1302,15 +1361,17 @@ _CSV_COLUMNS = (
 )
 
 
-def members_csv(members: dict) -> str:
-    """The scalar per-member results as CSV text (header: name [unit])."""
+def members_csv(members: dict, comments: dict | None = None) -> str:
+    """The scalar per-member results as CSV text: ``comments`` as ``# key: value`` lines
+    (:func:`hystjax.fieldio.comment_lines`; the sweep writes its :func:`provenance`), then the
+    header (name [unit]) and one row per member. Read it with ``comment="#"``."""
     cols = list(_CSV_COLUMNS)
     head = ",".join(f"{c} [{MEMBER_FIELDS[c][0]}]" for c in cols)
     cols_v = [np.asarray(members[c]) for c in cols]
     rows = []
     for k in range(cols_v[0].shape[0]):
         rows.append(",".join(_fmt(v[k]) for v in cols_v))
-    return head + "\n" + "".join(r + "\n" for r in rows)
+    return comment_lines(comments or {}) + head + "\n" + "".join(r + "\n" for r in rows)
 
 
 def _fmt(x) -> str:
@@ -1326,28 +1387,58 @@ def _title(spec: SweepSpec, setup: Setup) -> str:
     return f"{spec.preset_name}: {spec.n} members, {spec.orbits} orbits, seed {spec.seed}; {vary}"
 
 
-def plot_sweep(members: dict, summary: dict, out, *, title: str = "") -> list[Path]:
-    """Write ``settling.png`` (histogram and CDF of the headline settling time), ``envelopes.png``
-    (fan of per-orbit envelopes: median, 25-75 % and 5-95 % bands, a few members) and
-    ``outcomes.png`` (fraction inverted / upright within the threshold per orbit) to ``out``."""
-    from .plots import new_figure, save_figure
+def _wrapped(text: str, width_in: float, fontsize: float) -> str:
+    """``text`` broken into lines that fit ``width_in`` inches at ``fontsize`` points (a glyph of
+    the default sans-serif font is at most about 0.62 em wide on average)."""
+    chars = max(20, int(width_in * 72.0 / (0.62 * fontsize)))
+    return "\n".join(textwrap.wrap(text, chars)) if text else ""
 
-    out = Path(out)
+
+def sweep_figures(members: dict, summary: dict, *, title: str = "") -> dict:
+    """The sweep's plots as matplotlib Figures, by file name: ``settling.png`` (histogram and CDF
+    of the headline settling time, or the statement that no member settled), ``envelopes.png``
+    (fan of the whole orbits' envelopes: median, 25-75 % and 5-95 % bands, a few members) and
+    ``outcomes.png`` (fraction inverted / upright within the threshold per whole orbit). Titles
+    are wrapped to the figure's width; axes of counts have integer ticks."""
+    from matplotlib.ticker import MaxNLocator
+
+    from .plots import new_figure
+
     rate = summary["metric"] == "rate"
     thr = summary["rate_threshold_deg_s"] if rate else summary["angle_threshold_deg"]
     st = np.asarray(members["rate_settling_time_orbits" if rate else "settling_time_orbits"], float)
-    orbits = int(summary["orbits"])
+    orbits = float(summary["orbits"])
     n = st.size
     what = f"|omega| < {thr:g} deg/s" if rate else f"off-vertical < {thr:g} deg"
-    paths = []
+    figures = {}
 
     fig, (ax_h, ax_c) = new_figure(1, 2, figsize=(11, 4.2))
     fin = st[np.isfinite(st)]
-    bins = np.linspace(0, orbits, min(40, max(orbits, 5)) + 1)
-    ax_h.hist(fin, bins=bins, color="tab:blue", alpha=0.8)
+    ax_h.set_xlim(0, orbits)
+    if fin.size:
+        ax_h.hist(
+            fin,
+            bins=np.linspace(0, orbits, min(40, max(math.ceil(orbits), 5)) + 1),
+            color="tab:blue",
+            alpha=0.8,
+        )
+        ax_h.yaxis.set_major_locator(MaxNLocator(integer=True))
+        ax_h.set_ylabel("members")
+    else:
+        ax_h.set_yticks([])
+        ax_h.text(
+            0.5,
+            0.5,
+            f"no member settled within {orbits:g} orbits\n(threshold: {what} for a whole orbit)",
+            transform=ax_h.transAxes,
+            ha="center",
+            va="center",
+            fontsize=11,
+        )
     ax_h.set_xlabel("settling time [orbits]")
-    ax_h.set_ylabel("members")
-    ax_h.set_title(f"settling ({what} for an orbit): {fin.size}/{n} settled")
+    ax_h.set_title(
+        _wrapped(f"settling ({what} for an orbit): {fin.size}/{n} settled", 5.0, 10), fontsize=10
+    )
     srt = np.sort(fin)
     ax_c.step(
         np.concatenate([[0], srt, [orbits]]),
@@ -1358,18 +1449,19 @@ def plot_sweep(members: dict, summary: dict, out, *, title: str = "") -> list[Pa
     ax_c.set_ylim(0, 1)
     ax_c.set_xlabel("time [orbits]")
     ax_c.set_ylabel("fraction settled")
-    ax_c.set_title("CDF (unsettled members never reach it)")
+    ax_c.set_title("CDF (unsettled members never reach it)", fontsize=10)
     for ax in (ax_h, ax_c):
         ax.grid(alpha=0.3)
-    fig.suptitle(title, fontsize=9)
-    paths.append(save_figure(fig, out / "settling.png"))
+    fig.suptitle(_wrapped(title, 10.5, 9), fontsize=9)
+    figures["settling.png"] = fig
 
     env = np.asarray(
         members["envelope_max_rate_deg_s" if rate else "envelope_max_off_vertical_deg"], float
     )
+    whole = env.shape[-1]
+    k = np.arange(1, whole + 1)
     fig, ax = new_figure(figsize=(9, 4.8))
-    k = np.arange(1, orbits + 1)
-    p = np.nanpercentile(env, [5, 25, 50, 75, 95], axis=0) if env.size else np.zeros((5, orbits))
+    p = np.nanpercentile(env, [5, 25, 50, 75, 95], axis=0) if env.size else np.zeros((5, whole))
     ax.fill_between(k, p[0], p[4], color="tab:blue", alpha=0.15, label="5-95 %")
     ax.fill_between(k, p[1], p[3], color="tab:blue", alpha=0.3, label="25-75 %")
     ax.plot(k, p[2], color="tab:blue", lw=2, label="median")
@@ -1384,52 +1476,51 @@ def plot_sweep(members: dict, summary: dict, out, *, title: str = "") -> list[Pa
         ax.set_yscale("log")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
-    paths.append(save_figure(fig, out / "envelopes.png"))
+    ax.set_title(_wrapped(title, 8.5, 9), fontsize=9)
+    figures["envelopes.png"] = fig
 
     emin = np.asarray(members["envelope_min_off_vertical_deg"], float)
     emax = np.asarray(members["envelope_max_off_vertical_deg"], float)
     athr = summary["angle_threshold_deg"]
     fig, ax = new_figure(figsize=(9, 4.2))
-    ax.plot(
-        k,
-        (emin >= 180 - athr).mean(0),
-        "o-",
-        ms=3,
-        color="tab:red",
-        label=f"inverted: within {athr:g} deg of nadir all orbit",
-    )
-    ax.plot(
-        k,
-        (emax < athr).mean(0),
-        "o-",
-        ms=3,
-        color="tab:green",
-        label=f"upright: within {athr:g} deg of zenith all orbit",
-    )
-    ax.plot(
-        k,
-        (emin > 90).mean(0),
-        "--",
-        color="tab:red",
-        lw=1,
-        label="boom below the horizon all orbit",
-    )
-    ax.plot(
-        k,
-        (emax < 90).mean(0),
-        "--",
-        color="tab:green",
-        lw=1,
-        label="boom above the horizon all orbit",
-    )
+    for values, style, colour, label in (
+        (emin >= 180 - athr, "o-", "tab:red", f"inverted: within {athr:g} deg of nadir all orbit"),
+        (emax < athr, "o-", "tab:green", f"upright: within {athr:g} deg of zenith all orbit"),
+        (emin > 90, "--", "tab:red", "boom below the horizon all orbit"),
+        (emax < 90, "--", "tab:green", "boom above the horizon all orbit"),
+    ):
+        ax.plot(
+            k,
+            values.mean(0),
+            style,
+            ms=3,
+            lw=1.5 if style == "o-" else 1,
+            color=colour,
+            label=label,
+        )
     ax.set_ylim(0, 1)
     ax.set_xlabel("orbit")
     ax.set_ylabel("fraction of members")
     ax.set_title(
-        f"captured: inverted {summary['fraction_inverted']:.2f} at the end  ({title})", fontsize=9
+        _wrapped(
+            f"captured: inverted {summary['fraction_inverted']:.2f} at the end; {title}", 8.5, 9
+        ),
+        fontsize=9,
     )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    paths.append(save_figure(fig, out / "outcomes.png"))
-    return paths
+    figures["outcomes.png"] = fig
+    for name in ("envelopes.png", "outcomes.png"):  # orbit numbers: integer ticks
+        figures[name].axes[0].xaxis.set_major_locator(MaxNLocator(integer=True))
+        if not orbits.is_integer():
+            figures[name].axes[0].set_xlabel(f"orbit (whole orbits only, of {orbits:g})")
+    return figures
+
+
+def plot_sweep(members: dict, summary: dict, out, *, title: str = "") -> list[Path]:
+    """Write the :func:`sweep_figures` to ``out`` as PNG files (atomically); returns their
+    paths."""
+    from .plots import save_figure
+
+    figures = sweep_figures(members, summary, title=title)
+    return [save_figure(fig, Path(out) / name) for name, fig in figures.items()]

@@ -59,9 +59,9 @@ def test_calibration_recovers_known_rod_scale_and_residual_moment():
 
 def test_scan_escapes_the_local_minimum_a_plain_fit_stops_in():
     """nwl over 3 orbits only (12 quarter-orbit maxima, 0.2 deg noise, truth 0.7): the misfit of
-    rod_moment_scale has local minima (measured: 0.70, 0.80, 0.83). Adam + L-BFGS from 1 stops in
-    the one at 0.833; a 7-point scan (factor e either way) with the optimisers run from its two
-    best points finds 0.7006 +/- 0.018."""
+    rod_moment_scale has local minima (measured on a 0.02 grid: 0.70, 0.82, 0.86, 1.24, 1.28).
+    Adam + L-BFGS from 1.2 stops in the one near 0.86; a 7-point scan (factor e either way) with
+    the optimisers run from its two best points finds 0.70."""
     params, config, initial, interval = _nwl_problem()
     truth = {"rod_moment_scale": 0.7}
     probe = cal.Observations("off_vertical", interval, np.arange(12), np.ones((12, 1)))
@@ -69,16 +69,17 @@ def test_scan_escapes_the_local_minimum_a_plain_fit_stops_in():
     clean = np.asarray(jax.jit(lambda v: cal.predict(v, params, initial, setup, probe.segment))(truth))
     noisy = clean + np.random.default_rng(0).normal(0.0, 0.2, clean.shape)
     obs = cal.Observations("off_vertical", interval, probe.segment, noisy, 0.2, "synthetic")
-    specs = [cal.parameter(params, "rod_moment_scale")]
+    specs = [cal.parameter(params, "rod_moment_scale", initial=1.2)]
     kw = {"adam_steps": 5, "learning_rate": 0.1, "lbfgs_steps": 15, "sample_s": 60.0, "tol": 1e-7}
     plain = cal.calibrate(params, config, initial, obs, specs, **kw)
-    assert plain.values["rod_moment_scale"] > 0.78  # the local minimum, 0.833
+    assert plain.values["rod_moment_scale"] > 0.78  # a local minimum, near 0.86
     res = cal.calibrate(params, config, initial, obs, specs, scan=7, scan_starts=2, **kw)
     print("\n" + res.report())
     assert res.stages == ("scan", "adam", "lbfgs")
-    assert len(res.scan) == 7 and res.scan[3][0]["rod_moment_scale"] == pytest.approx(1.0)  # the initial
+    assert len(res.scan) == 7 and res.scan[3][0]["rod_moment_scale"] == pytest.approx(1.2)  # the initial
     scanned = sorted(v["rod_moment_scale"] for v, _ in res.scan)
-    assert scanned[0] == pytest.approx(math.exp(-1.0)) and scanned[-1] == pytest.approx(math.exp(1.0))
+    assert scanned[0] == pytest.approx(1.2 * math.exp(-1.0))
+    assert scanned[-1] == pytest.approx(1.2 * math.exp(1.0))
     assert res.values["rod_moment_scale"] == pytest.approx(0.7, rel=0.02)
     assert res.cost.min() < plain.cost.min()
     assert any("2 local fits" in n for n in res.notes)
@@ -235,3 +236,12 @@ def test_cli_calibrate_bad_file_exits_2(tmp_path, capsys):
     assert main(["calibrate", str(obs), "--fit", "rod_moment_scale"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "row 2, field off_vertical_max" in err
+
+
+def test_calibrate_writes_apart_from_simulate_by_default():
+    """`hystjax simulate` writes ./out; a calibration must not land in (or clear) the same folder."""
+    from hystjax.cli import _build_parser
+
+    sim = _build_parser().parse_args(["simulate"])
+    fit = _build_parser().parse_args(["calibrate", "obs.csv", "--fit", "rod_moment_scale"])
+    assert fit.out == "calibration" and fit.out != sim.out

@@ -2,7 +2,6 @@
 handling, and one-line errors (never a traceback) for bad input."""
 
 import csv
-import io
 import math
 import os
 import subprocess
@@ -76,7 +75,12 @@ def run_main(argv, capsys):
 
 
 def parse_output(text):
-    rows = list(csv.reader(io.StringIO(text)))
+    lines = text.splitlines()
+    # the provenance comes first, as "# key: value" lines that the project's readers skip
+    comments = [line for line in lines if line.startswith("#")]
+    assert lines[: len(comments)] == comments
+    assert f"# curves provenance: {' '.join(PROVENANCE.split())}" in comments, comments
+    rows = list(csv.reader(lines[len(comments):]))
     assert rows[0] == ["H", "B", "depth"]
     body = rows[1:]
     h = np.array([float(r[0]) for r in body])

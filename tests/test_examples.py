@@ -26,7 +26,7 @@ def test_readme_main_command_on_examples(tmp_path, capsys):
     rc = main(["trace", str(EXAMPLES / "synthetic-curves.json"), str(EXAMPLES / "orbit-field.csv"),
                "-o", str(out), "--plot", str(png)])
     assert rc == 0
-    rows = list(csv.DictReader(out.open()))
+    rows = list(csv.DictReader(line for line in out.open() if not line.startswith("#")))
     field = [float(r["H"]) for r in csv.DictReader((EXAMPLES / "orbit-field.csv").open())]
     assert len(rows) == len(field) == 4000
     b = np.array([float(r["B"]) for r in rows])

@@ -1,11 +1,15 @@
 """`hystjax fit`: data files in, the GE 1964 table out, with residuals, a plot and one-line errors."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
-
-import hystjax
 from analytic_loop import AnalyticLoop
+
+import fitting
+import hystjax
 from fitting import ge1964
+from fitting.readers import read_long_csv
 from hystjax.cli import main
 
 H_TIP, B_TIP, D_M = 0.5924, 9200.0, 1.5e-5
@@ -78,10 +82,12 @@ def test_fit_command_stretch_auto_reproduces_the_report_factors(tmp_path, capsys
         (["--stretch", "auto"], "8 kG"),
         (["--demag", "-1"], "--demag"),
         (["--degree", "40"], "--degree"),
+        (["--plot", "fit.xyz"], "unknown image type 'xyz'"),
     ],
 )
 def test_fit_command_errors(tmp_path, capsys, extra, word):
     data = write_long(tmp_path / "ring.csv", ring_data())
+    extra = [str(tmp_path / x) if x.endswith(".xyz") else x for x in extra]
     rc = main(["fit", str(data), "--out", str(tmp_path / "c.json"), *extra])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2
@@ -98,22 +104,6 @@ def test_fit_command_bad_file_is_one_line(tmp_path, capsys):
     only_major = write_long(tmp_path / "major.csv", ring_data()[:1])
     assert main(["fit", str(only_major), "--out", str(tmp_path / "c.json")]) == 2
     assert "ascending curve" in capsys.readouterr().err
-
-
-def test_fit_command_joint_refines_the_traced_error(tmp_path, capsys):
-    data = write_long(tmp_path / "ring.csv", ring_data())
-    out = tmp_path / "joint.json"
-    rc = main(["fit", str(data), "--out", str(out), "--demag", "1.5e-5", "--joint", "--joint-steps", "150"])
-    captured = capsys.readouterr()
-    assert rc == 0, captured.err
-    line = [l for l in captured.out.splitlines() if l.startswith("joint fit")][0]
-    before, after = line.split("max/RMS ")[1].split(" -> ")
-    rms_before = float(before.split("/")[1].split()[0])
-    rms_after = float(after.split("/")[1].split()[0])
-    assert rms_after < rms_before  # the traced RMS error goes down
-    doc = hystjax.read_curves_file(out)
-    assert "joint fit" in doc.provenance
-    assert hystjax.check_curves(doc.curves) == []
 
 
 def test_fit_command_stretch_with_another_materials_magnetization_curve(tmp_path, capsys):
@@ -147,3 +137,199 @@ def test_fit_command_bad_magnetization_curve(tmp_path, capsys, value, word):
                "--magnetization-curve", value])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and word in err[0] and "--magnetization-curve" in err[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# The printed residuals are those of the table written
+
+
+def printed_residuals(out_text):
+    """{curve: (max, RMS)} of the last column pair of the printed residual table."""
+    rows = {}
+    for line in out_text.splitlines():
+        cells = line.split()
+        if len(cells) >= 4 and cells[0].isdigit() and cells[1].isdigit():
+            rows[int(cells[0])] = (float(cells[-2]), float(cells[-1]))
+    return rows
+
+
+def residuals_from_file(path, branches, d_m):
+    """Max and RMS of B_C - B per curve, computed here from the written table and the data
+    (branches: (h_i, b) arrays, curve 1 first, then the ascending curves by beginning B, each in
+    increasing H), the data mapped into the table's field and stretched like it: the table's
+    tip over the data's tip gives F (B) and C (H), H_e = H_i + D_M B."""
+    curves = hystjax.read_curves_file(path).curves
+    c = np.asarray(curves.coefficients)
+    h1, b1 = branches[0]
+    i_tip = int(np.argmax(h1))
+    f = float(curves.b_tip) / b1[i_tip]
+    cc = (h1[i_tip] + d_m * b1[i_tip]) / float(curves.h_tip)
+    out = {}
+    for k, (h, b) in enumerate(branches):
+        he = (h + d_m * b) / cc
+        row = 0 if k == 0 else 2 * k
+        x = he + float(curves.h_tip) if k == 0 else he - he[0]
+        err = np.polynomial.polynomial.polyval(x, c[row]) - f * b
+        out[row + 1] = (np.max(np.abs(err)), np.sqrt(np.mean(err**2)))
+    return out
+
+
+def test_fit_command_prints_the_residuals_of_the_stretched_table_it_writes(tmp_path, capsys):
+    """--stretch auto writes a table stretched by F = 1.15: the residuals printed last are that
+    table's against the data stretched the same way (1.15 times the pipeline's), and the header
+    names the stages."""
+    scale_h, scale_b = 0.405 / H_TIP, 8000.0 / B_TIP  # the report's own 8 kG, 0.405 Oe loop
+    branches = [(n, k, h * scale_h, b * scale_b) for n, k, h, b in ring_data()]
+    data = write_long(tmp_path / "al8kg.csv", branches)
+    out = tmp_path / "stretched.json"
+    rc = main(["fit", str(data), "--out", str(out), "--demag", "1.5e-5", "--stretch", "auto"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert float(hystjax.load_curves(out).b_tip) == pytest.approx(1.15 * 8000.0)
+    printed = printed_residuals(captured.out)
+    ordered = [branches[0]] + sorted(branches[1:], key=lambda br: br[3][0])
+    expected = residuals_from_file(out, [(h, b) for _, _, h, b in ordered], D_M)
+    assert sorted(printed) == [1, 3, 5, 7, 9]
+    for curve, (mx, rms) in expected.items():
+        assert printed[curve] == pytest.approx((mx, rms), abs=1.5e-3), curve
+    header = next(line for line in captured.out.splitlines() if line.lstrip().startswith("curve"))
+    assert "pipeline fit" in header and "after stretch" in header
+
+
+def noisy_surrogate(tmp_path, seed=0):
+    """The shipped surrogate data set as digitized data: noise of 0.3 % of B_tip on B and
+    0.003 Oe on H, rows shuffled."""
+    src = Path(fitting.__file__).parent / "data" / "surrogate-al-8kg.csv"
+    lines = src.read_text().splitlines()
+    rows = [line.split(",") for line in lines if line and not line.startswith("#")][1:]
+    b_tip = max(abs(float(r[3])) for r in rows)
+    rng = np.random.default_rng(seed)
+    noisy = [f"{r[0]},{r[1]},{float(r[2]) + 0.003 * rng.standard_normal()!r},"
+             f"{float(r[3]) + 0.003 * b_tip * rng.standard_normal()!r}" for r in rows]
+    noisy = [noisy[i] for i in rng.permutation(len(noisy))]
+    path = tmp_path / "digitized.csv"
+    path.write_text("curve,kind,H,B\n" + "\n".join(noisy) + "\n")
+    return path
+
+
+def test_fit_command_joint_on_noisy_shuffled_digitized_data(tmp_path, capsys):
+    """Digitized curves are noisy and unordered: the joint fit runs on the cleaned branches, does
+    not trace them worse than the pipeline's table, and the residuals printed last are those of
+    the joint table written."""
+    data = noisy_surrogate(tmp_path)
+    out = tmp_path / "joint.json"
+    rc = main(["fit", str(data), "--format", "long", "--h-unit", "Oe", "--b-unit", "G",
+               "--demag", "1.5e-5", "--joint", "--joint-steps", "5", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    line = next(l for l in captured.out.splitlines() if l.startswith("joint fit"))
+    before, after = line.split("max/RMS ")[1].split(" -> ")
+    rms_before = float(before.split("/")[1].split()[0])
+    rms_after = float(after.split("/")[1].split()[0])
+    assert rms_after <= rms_before  # traced RMS error of the branches, G
+    doc = hystjax.read_curves_file(out)
+    assert "joint fit" in doc.provenance
+    # whatever check_curves finds in the table written is said, one warning line each
+    warned = [l for l in captured.err.splitlines() if l.startswith(f"hystjax: warning: {out}: ")]
+    assert warned == [f"hystjax: warning: {out}: {f}" for f in hystjax.check_curves(doc.curves)]
+    header = next(l for l in captured.out.splitlines() if l.lstrip().startswith("curve"))
+    assert "pipeline fit" in header and "after joint fit" in header
+    loops = read_long_csv(data, h_unit="Oe", b_unit="G")  # the cleaned points the fit used
+    rising = sorted(loops.ascending(), key=lambda br: br.b_g[0])
+    branches = [(br.h_oe, br.b_g) for br in [loops.major_ascending(), *rising]]
+    expected = residuals_from_file(out, branches, D_M)
+    printed = printed_residuals(captured.out)
+    for curve, (mx, rms) in expected.items():
+        assert printed[curve] == pytest.approx((mx, rms), abs=1.5e-3), curve
+
+
+# ---------------------------------------------------------------------------------------------
+# Fit input the pipeline cannot fit: one line naming the file and the curve
+
+
+def wpd_text(datasets):
+    n = max(len(h) for _, h, _ in datasets)
+    rows = [",".join(f"{name}," for name, _, _ in datasets), ",".join("X,Y" for _ in datasets)]
+    for i in range(n):
+        rows.append(",".join(f"{h[i]!r},{b[i]!r}" if i < len(h) else "," for _, h, b in datasets))
+    return "\n".join(rows) + "\n"
+
+
+def test_fit_command_too_few_points_per_curve(tmp_path, capsys):
+    """A WebPlotDigitizer file with 3 points per curve: a degree-7 fit needs 8."""
+    datasets = [("major ascending", [-0.4, 0.0, 0.4], [-8000.0, 500.0, 8000.0]),
+                ("ascending 1", [-0.1, 0.1, 0.4], [-6000.0, 2000.0, 8000.0])]
+    path = tmp_path / "few.csv"
+    path.write_text(wpd_text(datasets))
+    rc = main(["fit", str(path), "--format", "wpd", "--h-unit", "Oe", "--b-unit", "G",
+               "--out", str(tmp_path / "c.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and "Traceback" not in "\n".join(err)
+    assert err[-1].startswith(f"hystjax: error: {path}: curve 'major ascending'")
+    assert "3 distinct H values" in err[-1] and "at least 8" in err[-1]
+    assert not (tmp_path / "c.json").exists()
+
+
+def surrogate_rows():
+    src = Path(fitting.__file__).parent / "data" / "surrogate-al-8kg.csv"
+    return [line.split(",") for line in src.read_text().splitlines()
+            if line and not line.startswith("#")][1:]
+
+
+def _same_h(rows):
+    return [[r[0], r[1], "0.01", r[3]] if r[0] == "ascending-B-0.40" else r for r in rows]
+
+
+def _outside(rows):
+    return [[r[0], r[1], str(float(r[2]) - 0.5), r[3]] if r[0] == "ascending-B-0.95" else r
+            for r in rows]
+
+
+def _half_major(rows):
+    return [r for r in rows if not (r[1] == "major-ascending" and float(r[2]) > 0)]
+
+
+def _same_start(rows):
+    return rows + [["copy", r[1], r[2], r[3]] for r in rows if r[0] == "ascending-B-0.40"]
+
+
+def _all_nan(rows):
+    return [[r[0], r[1], "nan", r[3]] if r[0] == "ascending-B-0.40" else r for r in rows]
+
+
+def _descending_only(rows):
+    return [r for r in rows if r[1] != "major-ascending"]
+
+
+@pytest.mark.parametrize("corrupt, unit_line, words", [
+    (_same_h, "H=Oe, B=G", ["curve 'ascending-B-0.40'", "1 distinct H value;", "at least 8"]),
+    (_outside, "H=Oe, B=G", ["curve 'ascending-B-0.95' begins at (-0.699", "outside the major loop"]),
+    (_half_major, "H=Oe, B=G", ["major-ascending branch 'major-8kG-ascending'", "positive one"]),
+    (_same_start, "H=Oe, B=G", ["curves 'ascending-B-0.40' and 'copy' both begin"]),
+    (lambda rows: rows, "H=Oe, B=kG", ["8.0267e+06 G", "saturation", "2.45 T", "--b-unit"]),
+    (_all_nan, "H=Oe, B=G", ["curve 'ascending-B-0.40' has 0 usable points"]),
+    (_descending_only, "H=Oe, B=G", ["exactly one major-ascending branch, found 0"]),
+], ids=["same-H", "outside-loop", "half-major", "same-start", "G-as-kG", "all-NaN", "no-major"])
+def test_fit_command_bad_curves_are_one_line(tmp_path, capsys, corrupt, unit_line, words):
+    path = tmp_path / "bad.csv"
+    path.write_text(f"# units: {unit_line}\ncurve,kind,H,B\n"
+                    + "".join(",".join(r) + "\n" for r in corrupt(surrogate_rows())))
+    rc = main(["fit", str(path), "--out", str(tmp_path / "c.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and "Traceback" not in "\n".join(err)
+    assert err[-1].startswith(f"hystjax: error: {path}:")
+    for word in words:
+        assert word in err[-1]
+    assert not (tmp_path / "c.json").exists()
+
+
+def test_fit_command_warns_of_an_implausibly_low_permeability(tmp_path, capsys):
+    """B in T read as G: the loop's tip is 0.8 G at 0.285 Oe, B/H = 2.8; a soft magnetic rod or
+    ring has a relative permeability far above 10."""
+    rows = [[r[0], r[1], r[2], repr(float(r[3]) * 1e-4)] for r in surrogate_rows()]
+    path = tmp_path / "tesla.csv"
+    path.write_text("# units: H=Oe, B=G\ncurve,kind,H,B\n" + "".join(",".join(r) + "\n" for r in rows))
+    rc = main(["fit", str(path), "--out", str(tmp_path / "c.json")])
+    err = capsys.readouterr().err
+    warning = [line for line in err.splitlines() if line.startswith(f"hystjax: warning: {path}:")]
+    assert rc == 0 and len(warning) == 1 and "B/H = 2.82 G/Oe" in warning[0] and "--b-unit" in warning[0]

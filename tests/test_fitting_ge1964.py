@@ -307,6 +307,104 @@ def test_monotone_pipeline_on_the_surrogate_removes_the_dips():
         ge1964.build_table(major, ascending, solver="normal", **kw)
 
 
+def loop_excess(c1, h_tip, n=20001):
+    """B_up - B_down of the major loop, B_1(H_tip + H) + B_1(H_tip - H) (G), at n fields
+    |H| in [0, H_tip] (Oe), straight from curve 1's polynomial; the loop crosses itself where
+    it is positive."""
+    h = np.linspace(0.0, h_tip, n)
+    return h, np.polynomial.polynomial.polyval(h_tip + h, c1) + np.polynomial.polynomial.polyval(h_tip - h, c1)
+
+
+def test_pipeline_curve_1_on_the_surrogate_does_not_cross_itself():
+    """On the surrogate the report's least squares puts the ascending branch above the
+    descending one near the tips (measured 98 G on |H| 0.320 .. 0.405 Oe, from 0.06 Oe to the
+    tip, where the data's branches run within 15 G); the loop-constrained curve 1 does not
+    cross, at a small cost in curve 1's residual (measured max 117.7 -> 133.9 G, RMS 56.6 ->
+    60.8 G), and the measured curves 3, 5, 7, 9 do not change."""
+    major, ascending = _surrogate_branches()
+    kw = {"h_tip_oe": float(major.h_oe[-1]), "b_tip_g": float(major.b_g[-1]), "d_m": D_M}
+    table = ge1964.build_table(major, ascending, **kw)
+    b_tip, h_tip = float(table.b_tip), float(table.h_tip)
+    _, excess = loop_excess(np.asarray(table.coefficients[0]), h_tip)
+    assert excess.max() <= 1e-9 * b_tip
+    assert hystjax.check_curves(table) == []
+    plain = ge1964.build_table(major, ascending, loop=False, **kw)
+    h, excess = loop_excess(np.asarray(plain.coefficients[0]), h_tip)
+    assert excess.max() > 50.0 and h[np.argmax(excess)] > 0.3
+    assert any("major loop crosses itself" in f for f in hystjax.check_curves(plain))
+    r_plain = ge1964.residual_report([major, *ascending], plain, d_m=D_M)
+    r_loop = ge1964.residual_report([major, *ascending], table, d_m=D_M)
+    assert r_loop.rows[0][2] < 1.2 * r_plain.rows[0][2] and r_loop.rows[0][3] < 1.1 * r_plain.rows[0][3]
+    assert r_loop.rows[1:] == r_plain.rows[1:]
+    np.testing.assert_array_equal(np.asarray(table.coefficients)[2:-1:2], np.asarray(plain.coefficients)[2:-1:2])
+
+
+def test_loop_least_squares_matches_an_independent_solver():
+    """Curve 1 of the surrogate, fitted by fit_translated with the slope and loop constraints
+    (LSI, the end point eliminated, in the scaled variable), against scipy's SLSQP on the same
+    problem written directly in the polynomial's values: B / B_tip = -1 + sum_j c_j u^j with
+    sum c_j = 2, slope >= the floor at 201 points of [0, 1], and the gap
+    -(B(u) + B(1 - u)) >= min(1e-4, 1e-3 (1 - u)) B_tip at 201 points of [1/2, 1)."""
+    from scipy.optimize import minimize
+
+    major, _ = _surrogate_branches()
+    b_tip = float(major.b_g[-1])
+    h_tip = float(major.h_oe[-1]) + D_M * b_tip
+    x = ge1964.demag_correct(major.h_oe, major.b_g, D_M) + h_tip
+    s = 2.0 * h_tip
+    floor = 1e-3 * b_tip / s
+    fit = ge1964.fit_translated(x, major.b_g, 7, begin=(0.0, -b_tip), end=(s, b_tip), monotone=True,
+                                min_slope=floor, loop=True, loop_gap=1e-4 * b_tip, loop_slope=floor)
+    u, yn = x / s, major.b_g / b_tip
+    us = np.linspace(0.0, 1.0, 201)
+    ul = 0.5 + 0.5 * np.arange(201) / 201
+    p = np.arange(1, 8)
+
+    def full(c):
+        return np.append(c, 2.0 - c.sum())
+
+    def value(c, t):
+        return -1.0 + (t[:, None] ** p) @ full(c)
+
+    cons = [{"type": "ineq", "fun": lambda c: (p * us[:, None] ** (p - 1)) @ full(c) - 1e-3},
+            {"type": "ineq", "fun": lambda c: -(value(c, ul) + value(c, 1.0 - ul))
+             - np.minimum(1e-4, 1e-3 * (1.0 - ul))}]
+    # SLSQP from the fit without the loop constraint, its objective scaled to O(1) for its ftol
+    plain = ge1964.fit_translated(x, major.b_g, 7, begin=(0.0, -b_tip), end=(s, b_tip), monotone=True,
+                                  min_slope=floor)
+    start = np.asarray(plain.coefficients[1:-1]) * s ** p[:-1] / b_tip
+    res = minimize(lambda c: 1e3 * np.sum((value(c, u) - yn) ** 2), start, method="SLSQP",
+                   constraints=cons, options={"maxiter": 2000, "ftol": 1e-16})
+    assert res.success, res.message
+    sse = np.sum((fit(x) - major.b_g) ** 2)
+    assert sse <= 1e-3 * res.fun * b_tip**2 * (1 + 1e-6)
+    np.testing.assert_allclose(fit(x), b_tip * value(res.x, u), atol=0.05)
+    # the constraint binds: the plain fit crosses, by more than 50 G
+    assert loop_excess(plain.coefficients, h_tip)[1].max() > 50.0
+    assert sse > np.sum((plain(x) - major.b_g) ** 2)
+
+
+def test_loop_constraint_changes_nothing_where_the_loop_is_open(fitted):
+    """On the analytic ring data curve 1's least-squares fit keeps the loop open by more than
+    the margin: the loop-constrained table is the unconstrained one."""
+    table, major, curves = fitted
+    h_tip, b_tip = float(table.h_tip), float(table.b_tip)
+    h, excess = loop_excess(np.asarray(table.coefficients[0]), h_tip)
+    margin = np.minimum(1e-4 * b_tip, 1e-3 * b_tip * (h_tip - h) / (2 * h_tip))
+    assert np.all(excess <= -margin + 1e-9 * b_tip)  # rounding: the branches meet at the tip
+    plain = ge1964.build_table(major, curves, h_tip_oe=H_TIP - D_M * B_TIP, b_tip_g=B_TIP, d_m=D_M,
+                               loop=False)
+    np.testing.assert_allclose(table.coefficients, plain.coefficients, rtol=1e-12, atol=1e-9)
+
+
+def test_loop_constraint_needs_the_tip_and_the_qr_solver():
+    x = np.linspace(0.0, 1.0, 20)
+    with pytest.raises(ValueError, match="end point"):
+        ge1964.fit_translated(x, x**2, 3, begin=(0.0, 0.0), loop=True)
+    with pytest.raises(ValueError, match="solver='qr'"):
+        ge1964.fit_translated(x, x**2, 3, begin=(0.0, 0.0), end=(1.0, 1.0), loop=True, solver="normal")
+
+
 def test_reinterpolate_rebuilds_the_even_curves_from_their_neighbours(fitted):
     """ge1964.reinterpolate keeps curves 1, 3, ..., 9 and the top, and rebuilds 2, 4, ..., 10 as
     build_table does, with natural ends from the table's own curve 1. On the analytic ring data

@@ -100,8 +100,41 @@ def test_forc_measurement_history():
     # only the reversal point is measured on the descending leg
     assert np.all(np.isnan(m.b_g[:39])) and m.b_g[39] == pytest.approx(LOOP.b_down(r), abs=1e-6)
     assert np.count_nonzero(m.measured) == 50
-    with pytest.raises(ValueError):
-        joint.forc_measurement(r, [r + 0.1, r], [0.0, 1.0], H_TIP)
+    with pytest.raises(ValueError, match="must not decrease"):
+        joint.forc_measurement(r, [r, r + 0.1, r + 0.05], [0.0, 1.0, 2.0], H_TIP)
+    # a repeated field is a plateau: accepted, and the tracer holds B there
+    h = np.linspace(r, H_TIP, 30)
+    tied = joint.forc_measurement(r, np.insert(h, 10, h[10]), np.zeros(31), H_TIP)
+    b = np.asarray(hystjax.trace(make_curves(), jnp.asarray(tied.fields_oe), initial_increment=-1.0).b)
+    plain = np.asarray(hystjax.trace(make_curves(), jnp.asarray(forc(r, n=30).fields_oe),
+                                     initial_increment=-1.0).b)
+    np.testing.assert_allclose(np.delete(b, 40 + 9), plain, atol=1e-9)
+
+
+def test_branch_measurement_cleans_the_branch_in_the_rods_field():
+    """Ring data sorted by H_i: where B falls by 150 G over 1e-4 Oe of H_i (noise within the
+    cleaning's tolerance), H_e = H_i + D_M B steps back by 2.1e-3 Oe. The measurement is made
+    from the points sorted by H_e, not by H_i, so the traced history has no spurious reversal."""
+    from fitting.readers import Branch, LoopFileError
+
+    d_m = 1.5e-5
+    h_i = np.linspace(-0.3, 0.5, 41)
+    b = 8000.0 * np.tanh((h_i - 0.1) / 0.15)
+    h_i[21] = h_i[20] + 1e-4
+    b[21] = b[20] - 150.0
+    ascending = Branch("A1", "ascending", h_i, b)
+    assert np.any(np.diff(h_i + d_m * b) < 0)  # the correction breaks the order of H_i
+    m, report = joint.branch_measurement(ascending, h_tip_oe=0.62, d_m=d_m, source="ring.csv")
+    assert report.kept == 41 and m.initial_increment < 0
+    order = np.argsort(h_i + d_m * b, kind="stable")
+    np.testing.assert_allclose(m.fields_oe[40:], (h_i + d_m * b)[order][1:], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(m.b_g[39:], b[order], rtol=0, atol=1e-12)
+    assert m.fields_oe[0] == 0.62 and np.all(np.diff(m.fields_oe[39:]) >= 0)
+    major, _ = joint.branch_measurement(Branch("M+", "major-ascending", h_i, b), h_tip_oe=0.62, d_m=d_m)
+    assert major.initial_increment > 0 and np.all(np.diff(major.fields_oe) >= 0)
+    with pytest.raises(LoopFileError, match="ring.csv: curve 'D1': .* not descending"):
+        joint.branch_measurement(Branch("D1", "descending", h_i[::-1], b[::-1]), h_tip_oe=0.62,
+                                 source="ring.csv")
 
 
 def test_traced_error_is_zero_for_own_traces():

@@ -1,14 +1,19 @@
 """fitting.readers: long CSV, WebPlotDigitizer CSV and raw rig recordings; cleaning; errors."""
 
 import math
+import re
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import shared_path
+from conftest import SHARED, shared_path
 
 from fitting.readers import (
+    B_SATURATION_MAX_G,
     MU0,
     Branch,
+    LoopDataWarning,
     LoopFileError,
     air_flux_factor,
     classify_name,
@@ -392,3 +397,119 @@ def test_real_truncated_recording_is_too_short():
     path = shared_path(*RIG, "Initial_Data", "scope_7.csv")
     with pytest.raises(LoopFileError, match="too short to contain a whole cycle"):
         read_rig_csv(path)
+
+
+# ---------------------------------------------------------------------------------------------
+# rig: corrupted recordings (a cut number, swapped channels)
+
+
+def _scope_file(path, t, v1, v2):
+    path.write_text("x-axis,1,2\nsecond,Volt,Volt\n"
+                    + "".join(f"{a:+.6E},{b:+.6E},{c:+.6E}\n" for a, b, c in zip(t, v1, v2)))
+    return path
+
+
+def _variant(src, dst, edit):
+    """Copy the recording ``src`` to ``dst`` with ``edit(rows)`` applied to its data rows (lists of
+    the three cells)."""
+    lines = Path(src).read_text().splitlines()
+    rows = edit([line.split(",") for line in lines[2:]])
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_text("\n".join(lines[:2] + [",".join(r) for r in rows]) + "\n")
+    return dst
+
+
+def _cut_last_ch2(rows):
+    """The last row's CH2 cell loses its exponent, '-5.0E-03' -> '-5.0' (a truncated export)."""
+    assert re.search(r"E-0[1-9]$", rows[-1][2])
+    rows[-1][2] = re.sub(r"E[+-]\d+$", "", rows[-1][2])
+    return rows
+
+
+def _swap(rows):
+    return [[r[0], r[2], r[1]] for r in rows]
+
+
+def _recordings(tmp_path):
+    """(name, recording, Rx): a synthetic one made here, and the real scope_153 when ../shared
+    is there."""
+    out = [("synthetic", _scope_file(tmp_path / "synthetic.csv", *_synthetic(noise=2e-3)), RX)]
+    path = SHARED.joinpath(*RIG, "data-2021-11-29", "scope_153.csv")
+    if path.exists():
+        out.append(("real", path, 9.9))
+    return out
+
+
+def test_rig_cut_last_row_is_dropped_with_a_warning(tmp_path):
+    """A last row cut from millivolts to volts: dropped, with a warning naming the line; the loop
+    is the one of the recording without that row (the file with the row deleted)."""
+    for name, src, rx in _recordings(tmp_path):
+        n_lines = len(Path(src).read_text().splitlines())
+        cut = _variant(src, tmp_path / name / "cut.csv", _cut_last_ch2)
+        deleted = _variant(src, tmp_path / name / "deleted.csv", lambda rows: rows[:-1])
+        with pytest.warns(LoopDataWarning, match=rf"cut\.csv: line {n_lines}, CH2: .* row dropped"):
+            got = read_rig_csv(cut, rx_ohm=rx)
+        want = read_rig_csv(deleted, rx_ohm=rx)
+        np.testing.assert_allclose(got.b_g, want.b_g, rtol=0, atol=1e-9 * np.ptp(want.b_g))
+        np.testing.assert_allclose(got.h_oe, want.h_oe, rtol=0, atol=1e-12)
+
+
+def test_rig_interior_spike_is_bridged_and_many_are_refused(tmp_path):
+    src = _scope_file(tmp_path / "clean.csv", *_synthetic(noise=2e-3))
+    _, v1, v2 = read_rig_recording(src)
+    i = 300
+
+    def spike(rows):
+        rows[i][2] = "3.7"
+        return rows
+
+    with pytest.warns(LoopDataWarning, match=rf"line {i + 3}, CH2: 3.7 V .* replaced by the line"):
+        _, w1, w2 = read_rig_recording(_variant(src, tmp_path / "spike.csv", spike))
+    assert w2[i] == pytest.approx(0.5 * (v2[i - 1] + v2[i + 1]), abs=1e-12)
+    np.testing.assert_array_equal(np.delete(w2, i), np.delete(v2, i))
+    np.testing.assert_array_equal(w1, v1)
+
+    def many(rows):
+        for k in range(10, len(rows) - 10, 40):  # 2.5 % of the samples
+            rows[k][2] = "3.7"
+        return rows
+
+    with pytest.raises(LoopFileError, match=r"many\.csv: CH2: \d+ single-sample outliers"):
+        read_rig_recording(_variant(src, tmp_path / "many.csv", many))
+
+
+def test_rig_swapped_channels_are_refused(tmp_path):
+    """CH1 and CH2 swapped under an unchanged header: the pickup EMF read as the drive gives a
+    B swing of tens of tesla, beyond any soft magnetic material's saturation."""
+    for name, src, rx in _recordings(tmp_path):
+        swapped = _variant(src, tmp_path / name / "swapped.csv", _swap)
+        with pytest.raises(LoopFileError, match=r"swapped\.csv: B swings by .*\(2\.45 T.*swapped") as err:
+            read_rig_csv(swapped, rx_ohm=rx)
+        assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("channel, words", [(1, "CH1 is constant at 0.05 V (the drive"),
+                                             (2, "CH2 is constant at 0 V (the pickup EMF")])
+def test_rig_constant_channel_is_refused(channel, words):
+    t, v1, v2 = _synthetic()
+    v1, v2 = (np.full_like(v1, 0.05), v2) if channel == 1 else (v1, np.zeros_like(v2))
+    with pytest.raises(LoopFileError, match=re.escape(f"scope.csv: {words}")):
+        rig_loop(t, v1, v2, rx_ohm=RX, source="scope.csv")
+
+
+def test_real_recordings_have_no_outliers_and_a_plausible_swing():
+    """None of the USST-RADSAT recordings has a sample the outlier test flags (the highest score
+    there is 11, against the threshold of 50), and none swings beyond saturation."""
+    folder = shared_path(*RIG)
+    n = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LoopDataWarning)
+        for path in sorted(folder.glob("*/scope_*.csv")):
+            try:
+                loop = read_rig_csv(path)
+            except LoopFileError as exc:
+                assert "too short" in str(exc)
+                continue
+            assert 0.5 * np.ptp(loop.b_g) < 0.5 * B_SATURATION_MAX_G
+            n += 1
+    assert n > 80

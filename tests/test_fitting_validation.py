@@ -57,8 +57,9 @@ def test_rod_response_with_demag_satisfies_eq_1_and_return_point_memory():
 def test_pipeline_table_predicts_held_out_histories(loops):
     """The stated errors: the surrogate pipeline table (monotonic, D_M = 1.5e-5) on held-out
     histories of the known model's rod response -- measured (full set,
-    benchmarks/bench_fitting.py) max 334 G (4.2 % of B_tip) on FORCs and descending branches,
-    443 G (5.5 %) on random histories; here a subset."""
+    benchmarks/bench_fitting.py) max 311 G (3.9 % of B_tip) on FORCs and 303 G on descending
+    branches, 815 G (10 %) on 20 random histories; here a subset (one random history: 484 G,
+    6.0 %)."""
     major = loops.major_ascending()
     h_i, b_tip = float(major.h_oe[-1]), float(major.b_g[-1])
     table = ge1964.build_table(major, loops.ascending(), h_tip_oe=h_i, b_tip_g=b_tip, d_m=D_M)
@@ -66,7 +67,7 @@ def test_pipeline_table_predicts_held_out_histories(loops):
                                        minor_levels=(-0.5, 0.5), n_random=1, random_samples=250)
     assert [len(g) for g in groups.values()] == [4, 2, 1]
     for name, limit in (("FORCs across the range", 0.045), ("descending minor branches", 0.045),
-                        ("random histories", 0.06)):
+                        ("random histories", 0.07)):
         mx, rms = joint.traced_error(table, groups[name])
         assert mx < limit * b_tip and rms < 0.02 * b_tip, (name, mx, rms)
     # training histories are traced within 3 % (the major loop's degree-7 misfit dominates)

@@ -87,20 +87,20 @@ def test_simulate_command_writes_documented_outputs(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 0, err
     with (out / "trajectory.csv").open() as fh:
-        rows = list(csv.reader(fh))
+        rows = [row for row in csv.reader(fh) if not row[0].startswith("#")]
     header = rows[0]
     assert header[0] == "t [s]" and "off_vertical [deg]" in header and "rod4_B [G]" in header
     assert all("[" in h and h.endswith("]") for h in header)
     data = np.array(rows[1:], dtype=float)
     t = data[:, 0]
-    period = json.loads((out / "summary.json").read_text())["orbit_period_s"]
-    assert t[0] == 0.0 and t[-1] == pytest.approx(0.5 * period, abs=60.0 * 6)
     summary = json.loads((out / "summary.json").read_text())
+    period = summary["orbit_period_s"]
+    assert t[0] == 0.0 and t[-1] == pytest.approx(0.5 * period, abs=5.0)  # within half a 10 s step
     assert summary["health"] == {"overflow_count": [0, 0, 0, 0], "beyond_tip_count": [0, 0, 0, 0],
                                  "nonfinite_state": False}
-    env = summary["off_vertical_max_deg_per_orbit"]
-    assert len(env) == 1
-    assert env[0] == pytest.approx(np.max(data[:, header.index("off_vertical [deg]")]), abs=1e-9)
+    assert summary["whole_orbits"] == 0 and summary["off_vertical_max_deg_per_orbit"] == []
+    ov = data[:, header.index("off_vertical [deg]")]
+    assert summary["off_vertical_max_deg_run"] == pytest.approx(np.max(ov), abs=1e-9)
     assert summary["preset"]["name"] == "nwl" and "SYNTHETIC" in summary["curves_provenance"]
     for png in ("angles.png", "envelope.png", "rods_bh.png"):
         assert (out / png).read_bytes()[:8] == PNG

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hystjax import attitude, cli, sweep
+from hystjax import attitude, cli, presets, sweep
 
 SMALL = {"orbits": 3, "dt_s": 60.0, "steps_per_save": 5, "capacity": 16}
 CLI_SMALL = [
@@ -246,8 +246,14 @@ def test_results_do_not_depend_on_chunk_size_or_resume(reference, tmp_path):
 
     def resume():
         seen.clear()
-        return sweep.run_sweep(spec(chunk=4), out, resume=True, progress=False,
-                               on_chunk=lambda i, r: seen.append(i), plots=False)
+        return sweep.run_sweep(
+            spec(chunk=4),
+            out,
+            resume=True,
+            progress=False,
+            on_chunk=lambda i, r: seen.append(i),
+            plots=False,
+        )
 
     resumed = resume()
     assert seen == [1]  # only the missing chunk ran
@@ -438,7 +444,7 @@ def test_cli_writes_the_files_and_refuses_a_mismatched_resume(reference, tmp_pat
     assert manifest["vary"]["rates_deg_s"] == "normal(0.0, 0.02)" and manifest["version"]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n"] == 6 and 0.0 <= summary["fraction_inverted"] <= 1.0
-    lines = (out / "members.csv").read_text().splitlines()
+    lines = [ln for ln in (out / "members.csv").read_text().splitlines() if not ln.startswith("#")]
     assert lines[0].startswith("member [1],settling_time_orbits [orbits]") and len(lines) == 7
     for png in ("settling.png", "envelopes.png", "outcomes.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -473,7 +479,10 @@ def test_cli_writes_the_files_and_refuses_a_mismatched_resume(reference, tmp_pat
         (["--chunk", "-2"], ["--chunk", "-2"]),
         (["--threshold-deg", "120"], ["--threshold-deg", "120"]),
         (["--preset", "nope"], ["--preset", "nope"]),
-        (["--orbits", "1.5"], ["--orbits", "1.5"]),
+        (["--orbits", "0.5"], ["--orbits 0.5", "whole orbit"]),
+        (["--orbits", "nan"], ["--orbits nan", "finite"]),
+        (["--orbits", "-2"], ["--orbits -2", "positive"]),
+        (["--orbits", "three"], ["--orbits", "three"]),
     ],
 )
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, extra, words):
@@ -483,3 +492,176 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, extra, words):
     for w in words:
         assert w in err, (w, err)
     assert not (tmp_path / "x").exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# a fractional number of orbits
+
+
+@pytest.fixture(scope="module")
+def fractional():
+    """The reference's 6 members run for 2.5 orbits (same seed, same step)."""
+    return sweep.run_sweep(spec(orbits=2.5), progress=False)
+
+
+def test_fractional_orbits_keep_the_envelopes_of_the_whole_orbits(reference, fractional):
+    setup = sweep.prepare(spec(orbits=2.5))
+    assert setup.static.orbits == 2 and 2 * setup.static.tail_blocks == setup.blocks_per_orbit
+    ref, part = reference.members, fractional.members
+    for k in ref:
+        if k.startswith("envelope_"):  # the first two orbits of the 3-orbit run, bit for bit
+            assert part[k].shape[1] == 2, k
+            np.testing.assert_array_equal(part[k], ref[k][:, :2], err_msg=k)
+    # "final" is the last whole orbit: the second, not the partial third
+    np.testing.assert_array_equal(
+        part["final_amplitude_deg"], ref["envelope_max_off_vertical_deg"][:, 1]
+    )
+    np.testing.assert_array_equal(part["final_rate_deg_s"], ref["envelope_max_rate_deg_s"][:, 1])
+    np.testing.assert_array_equal(part["initial_off_vertical_deg"], ref["initial_off_vertical_deg"])
+    assert fractional.summary["orbits"] == 2.5
+    # an integral number of orbits is the same sweep (manifest, digest, resume) as before
+    assert spec(orbits=3.0).manifest_key() == spec().manifest_key()
+    assert '"orbits": 3,' in json.dumps(spec(orbits=3.0).manifest_key())
+
+
+def test_settling_is_found_in_the_partial_last_orbit():
+    # member 0: released at rest 15 deg off the vertical in pitch. Its largest off-vertical
+    # angle over one orbit, at best, is 19.2 deg for the orbits ending by t = 2 orbits and
+    # 16.8 deg for those ending by 2.5 (the simulator's samples every block): below 18 deg for
+    # a whole orbit it first stays from a time between 1 and 1.5 orbits, seen only in a run
+    # longer than 2 orbits
+    q = attitude.quat_from_dcm(attitude.rpy_dcm(0.0, math.radians(15.0), 0.0))
+    d = sweep.draw(spec(), np.arange(6))
+    d = dataclasses.replace(
+        d,
+        q_bo=np.concatenate([np.asarray(q)[None], d.q_bo[1:]]),
+        rates_deg_s=np.concatenate([np.zeros((1, 3)), d.rates_deg_s[1:]]),
+        rod_moment_scale=np.concatenate([[1.0], d.rod_moment_scale[1:]]),
+    )
+    run = lambda orbits: sweep.run_members(
+        sweep.prepare(spec(orbits=orbits, angle_threshold_deg=18.0)), d, batch=6
+    )
+    three, part = run(3), run(2.5)
+    assert 1.0 < three["settling_time_orbits"][0] <= 1.5
+    assert part["settling_time_s"][0] == three["settling_time_s"][0]
+    np.testing.assert_array_equal(
+        part["envelope_max_off_vertical_deg"], three["envelope_max_off_vertical_deg"][:, :2]
+    )
+
+
+def test_cli_accepts_fractional_orbits_and_writes_the_provenance(fractional, tmp_path, capsys):
+    out = tmp_path / "cli25"
+    argv = sweep_argv(out, "--orbits", "2.5", "--chunk", "6")
+    code, _, err = run_main(argv, capsys)
+    assert code == 0, err
+    assert "6 members x 2.5 orbits" in err
+    with np.load(out / "results.npz") as z:
+        assert_same({k: z[k] for k in z.files}, fractional.members, exact=True)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["orbits"] == 2.5
+    code, _, err = run_main(sweep_argv(out, "--orbits", "2.5", "--chunk", "6", "--resume"), capsys)
+    assert code == 0, err
+
+    # the reference-curve table's provenance, the version, preset and seed in both files
+    curves = presets.PRESETS["nwl"]["spacecraft"]["curves"]
+    text = presets.embedded_curves_file(curves).provenance
+    from hystjax import __version__
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["provenance"]["curves_provenance"] == text
+    assert summary["provenance"]["curves"] == curves
+    assert summary["provenance"]["hystjax_version"] == __version__
+    assert (summary["provenance"]["preset"], summary["provenance"]["seed"]) == ("nwl", 3)
+    csv_text = (out / "members.csv").read_text()
+    head, body = csv_text.split("\nmember [1],", 1)
+    comments = head.splitlines()
+    assert all(ln.startswith("# ") for ln in comments)
+    assert f"# curves_provenance: {' '.join(text.split())}" in comments
+    assert f"# hystjax_version: {__version__}" in comments
+    assert "# preset: nwl" in comments and "# seed: 3" in comments
+    rows = np.genfromtxt(
+        out / "members.csv", delimiter=",", comments="#", skip_header=len(comments) + 1
+    )
+    assert rows.shape == (6, len(body.splitlines()[0].split(",")) + 1)
+    np.testing.assert_array_equal(rows[:, 0], np.arange(6))
+    assert sweep.load_sweep(out).summary["provenance"] == summary["provenance"]
+
+
+def test_an_integer_orbits_manifest_resumes_from_the_cli(reference, tmp_path, capsys):
+    out = tmp_path / "old"
+
+    def stop(i, result):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_sweep(spec(chunk=4), out, progress=False, on_chunk=stop, plots=False)
+    assert '"orbits": 3,' in (out / "manifest.json").read_text()
+    inode = (out / "chunk-000000.npz").stat().st_ino
+    code, _, err = run_main(sweep_argv(out, "--resume", "--no-progress"), capsys)
+    assert code == 0, err
+    assert (out / "chunk-000000.npz").stat().st_ino == inode  # the finished chunk was kept
+    assert_same(sweep.load_sweep(out).members, reference.members)
+
+
+# ------------------------------------------------------------------------------------------------
+# plots
+
+
+def _texts_inside(fig):
+    """Draw ``fig``; its titles, axis labels, texts and legends lie inside the figure."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    box = fig.bbox
+    texts = [fig._suptitle] if fig._suptitle is not None else []
+    for ax in fig.axes:
+        texts += [ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label]
+        texts += list(ax.texts) + (ax.get_legend().get_texts() if ax.get_legend() else [])
+    texts = [t for t in texts if t.get_visible() and t.get_text().strip()]
+    assert texts
+    for t in texts:
+        e = t.get_window_extent(renderer)
+        assert box.x0 - 0.5 <= e.x0 and e.x1 <= box.x1 + 0.5, t.get_text()
+        assert box.y0 - 0.5 <= e.y0 and e.y1 <= box.y1 + 0.5, t.get_text()
+
+
+def _visible_ticks(axis):
+    lo, hi = sorted(axis.get_view_interval())
+    return [x for x in axis.get_ticklocs() if lo - 1e-9 <= x <= hi + 1e-9]
+
+
+def test_sweep_plots_fit_their_titles_and_count_in_integers(reference):
+    long = spec(
+        vary={
+            **VARY,
+            "epoch_offset_days": "uniform(0, 365)",
+            "pitch_deg": "normal(0,5)",
+            "attitude": "rpy",
+            "inertia_yy_scale": "loguniform(0.8, 1.25)",
+        }
+    )
+    title = sweep._title(long, None)
+    assert len(title) > 200
+    members = dict(reference.members)
+    members["settling_time_orbits"] = np.array([0.5, 1.2, 1.3, np.inf, 2.0, 0.1])
+    figures = sweep.sweep_figures(members, reference.summary, title=title)
+    assert set(figures) == {"settling.png", "envelopes.png", "outcomes.png"}
+    for fig in figures.values():
+        _texts_inside(fig)
+    hist = figures["settling.png"].axes[0]
+    counts = [_visible_ticks(hist.yaxis)]
+    counts += [_visible_ticks(figures[n].axes[0].xaxis) for n in ("envelopes.png", "outcomes.png")]
+    for ticks in counts:
+        assert len(ticks) >= 2 and all(float(x).is_integer() for x in ticks), ticks
+    assert _visible_ticks(figures["envelopes.png"].axes[0].xaxis) == [1.0, 2.0, 3.0]
+
+
+def test_settling_plot_says_when_no_member_settled(reference, tmp_path):
+    members = dict(reference.members, settling_time_orbits=np.full(6, np.inf))
+    fig = sweep.sweep_figures(members, reference.summary, title="t")["settling.png"]
+    _texts_inside(fig)
+    hist = fig.axes[0]
+    said = " ".join(" ".join(t.get_text().split()) for t in hist.texts)
+    assert "no member settled within 3 orbits" in said and "15 deg" in said
+    assert len(hist.get_yticks()) == 0 and not hist.patches  # no empty bars, no fake counts
+    paths = sweep.plot_sweep(members, reference.summary, tmp_path, title="t")
+    assert [p.name for p in paths] == ["settling.png", "envelopes.png", "outcomes.png"]
