@@ -245,3 +245,23 @@ def test_calibrate_writes_apart_from_simulate_by_default():
     sim = _build_parser().parse_args(["simulate"])
     fit = _build_parser().parse_args(["calibrate", "obs.csv", "--fit", "rod_moment_scale"])
     assert fit.out == "calibration" and fit.out != sim.out
+
+
+def test_example_observations_are_what_the_tool_makes(tmp_path, monkeypatch):
+    """examples/nwl-envelope.csv (the README's OBS.csv) is tools/make_example_observations.py's
+    output for the embedded table: the simulator at the known rod_moment_scale 0.7 plus the
+    seeded noise; regenerate it when the table changes."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("make_obs", root / "tools" / "make_example_observations.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    monkeypatch.setattr(tool, "PATH", str(tmp_path / "obs.csv"))
+    tool.main()
+    fresh = cal.read_observations(tmp_path / "obs.csv")
+    shipped = cal.read_observations(root / "examples" / "nwl-envelope.csv")
+    np.testing.assert_allclose(shipped.values, fresh.values, rtol=1e-9)
+    assert shipped.interval_s == fresh.interval_s and shipped.quantity == "off_vertical"
+    assert "Known answer: rod_moment_scale = 0.7" in (root / "examples" / "nwl-envelope.csv").read_text()
