@@ -70,7 +70,8 @@ def draw_series(ax, x, y, *, color, label=None, lw=0.8):
     np.fmin.at(lo, idx[ok], y[ok])
     np.fmax.at(hi, idx[ok], y[ok])
     mid = 0.5 * (edges[:-1] + edges[1:])
-    band = ax.fill_between(mid, lo, hi, color=color, alpha=0.4, lw=0, label=None if label is None else f"{label} (range)")
+    band = ax.fill_between(mid, lo, hi, color=color, alpha=0.4, lw=0,
+                           label=None if label is None else f"{label} (range)")
     ax.plot(mid, hi, lw=0.5, color=color)
     ax.plot(mid, lo, lw=0.5, color=color)
     return band
@@ -103,11 +104,11 @@ def plot_attitude(obs: dict, path=None, *, title: str = "", period_s: float, env
     for name, color in (("roll", "tab:blue"), ("pitch", "tab:orange")):
         draw_series(axes[1], orbit, obs[name], label=name, color=color)
     axes[1].set_ylabel("roll, pitch [deg]\n(orbital frame)")
-    draw_series(axes[2], orbit, unwrap_deg(obs["yaw"]), label="yaw (unwrapped)", color="tab:green")
+    draw_series(axes[2], orbit, unwrap_deg(obs["yaw"]), label="yaw", color="tab:green")
     axes[2].set_ylabel("yaw about the vertical [deg]\n(unwrapped)")
     for name, color in (("theta1", "tab:blue"), ("theta3", "tab:orange")):
-        draw_series(axes[3], orbit, unwrap_deg(obs[name]), label=f"{name} (unwrapped)", color=color)
-    axes[3].set_ylabel("classical Euler angles\n1-2-1 sequence [deg]")
+        draw_series(axes[3], orbit, unwrap_deg(obs[name]), label=name, color=color)
+    axes[3].set_ylabel("classical Euler angles,\n1-2-1 sequence (unwrapped) [deg]")
     axes[3].set_xlabel(_orbit_label(period_s))
     for ax in axes:
         ax.grid(alpha=0.3)
