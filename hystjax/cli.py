@@ -196,8 +196,8 @@ def _trace(args) -> int:
     columns = {"H": fields, "B": b, "depth": depth}
     from . import __version__
 
-    provenance = {"written by": f"hystjax {__version__} trace", "curves": args.curves,
-                  "curves provenance": doc.provenance, "field": args.field,
+    provenance = {"written_by": f"hystjax {__version__} trace", "curves": args.curves,
+                  "curves_provenance": doc.provenance, "field": args.field,
                   "units": f"H in {doc.h_unit}, B in {doc.b_unit}"}
     if args.output:
         write_columns_csv(args.output, columns, provenance)
@@ -319,10 +319,10 @@ def _simulate(args) -> int:
     curves_file = curves_doc or presets.embedded_curves_file(curves_name)
     metric = presets.metric(preset)
     provenance = {
-        "written by": f"hystjax {__version__} simulate",
+        "written_by": f"hystjax {__version__} simulate",
         "preset": preset["name"],
         "curves": curves_name,
-        "curves provenance": curves_file.provenance,
+        "curves_provenance": curves_file.provenance,
     }
 
     got_sigterm = []
@@ -358,7 +358,7 @@ def _simulate(args) -> int:
         "preset": preset,
         "config": {k: getattr(config, k) for k in config.__dataclass_fields__},
         "curves_provenance": curves_file.provenance,
-        "written_by": provenance["written by"],
+        "written_by": provenance["written_by"],
         "steps": num_steps,
         "simulated_s": float(obs["t"][-1]),
         "simulated_orbits": float(obs["orbit"][-1]),

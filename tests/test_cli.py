@@ -79,7 +79,7 @@ def parse_output(text):
     # the provenance comes first, as "# key: value" lines that the project's readers skip
     comments = [line for line in lines if line.startswith("#")]
     assert lines[: len(comments)] == comments
-    assert f"# curves provenance: {' '.join(PROVENANCE.split())}" in comments, comments
+    assert f"# curves_provenance: {' '.join(PROVENANCE.split())}" in comments, comments
     rows = list(csv.reader(lines[len(comments):]))
     assert rows[0] == ["H", "B", "depth"]
     body = rows[1:]

@@ -109,7 +109,7 @@ def test_trajectory_carries_the_tables_provenance(tmp_path, capsys):
     assert rc == 0, err
     comments, _ = read_csv(out / "trajectory.csv")
     embedded = presets.embedded_curves_file("surrogate-aem4750").provenance
-    assert f"# curves provenance: {' '.join(embedded.split())}" in comments
+    assert f"# curves_provenance: {' '.join(embedded.split())}" in comments
     assert "# preset: nwl" in comments and "# curves: surrogate-aem4750" in comments
     summary = json.loads((out / "summary.json").read_text())
     assert summary["curves_provenance"] == embedded
