@@ -8,9 +8,9 @@
 * :func:`plot_coil_array_uniformity` -- the Telstar coil array against a Helmholtz pair: axial
   field (his Fig. 10) and the region of uniform field.
 
-Each function takes the output path, writes a PNG (atomically) and returns the path. The figures
-are drawn with the object-oriented matplotlib API on an Agg canvas, so importing this module or
-calling it never changes the user's pyplot backend.
+Each function returns the matplotlib Figure (a notebook shows it inline) and, given a path, also
+writes it as a PNG (atomically). The figures are drawn with the object-oriented matplotlib API on
+an Agg canvas, so importing this module or calling it never changes the user's pyplot backend.
 """
 
 from __future__ import annotations
@@ -31,14 +31,18 @@ def _figure(ncols: int, width: float = 5.0, height: float = 4.2):
     return fig, list(axes[0])
 
 
-def _save(fig, path) -> Path:
+def _save(fig, path):
+    """Write ``fig`` to ``path`` (a .png in an existing folder) if a path is given; return ``fig``."""
+    if path is None:
+        return fig
     target = Path(path)
     if target.suffix.lower() != ".png":
         raise ValueError(f"path must end in .png, got {str(path)!r}")
     parent = target.resolve().parent
     if not parent.is_dir():
         raise ValueError(f"folder {str(parent)!r} of path does not exist")
-    return save_figure(fig, target)
+    save_figure(fig, target)
+    return fig
 
 
 def _grid(l_over_d, low: float = 0.05, high: float = 2.0e3) -> np.ndarray:
@@ -71,14 +75,14 @@ def demag_curves(l_over_d=None) -> dict[str, np.ndarray]:
     }
 
 
-def plot_demag_factors(path, *, l_over_d=None) -> Path:
+def plot_demag_factors(path=None, *, l_over_d=None):
     """Demagnetising factor D_B, load factor U = 1/D_B and shortening ratio R_s against l/d:
     cylinder of infinite permeability (fluxmetric, magnetometric), uniformly magnetised cylinder,
     GE eq. 10 and the exact spheroid, with Glass's quoted points (U ~ 17.5 at l/d = 4, U ~ 400 at
     l/d ~ 33; R_s implied by his eq. 12 and Table III) and the GE report's 0.73 at l/d = 545.
 
     Args:
-        path: output PNG path.
+        path: PNG file to write (optional).
         l_over_d: l/d values (default :data:`DEFAULT_L_OVER_D`).
     """
     c = demag_curves(l_over_d)
@@ -126,13 +130,13 @@ def plot_demag_factors(path, *, l_over_d=None) -> Path:
     return _save(fig, path)
 
 
-def plot_aspect_ratio_factor(path, *, l_over_d=None) -> Path:
+def plot_aspect_ratio_factor(path=None, *, l_over_d=None):
     """Glass's aspect-ratio factor F_a = D_B R_s^-1 (l/d)^(2/3) (eq. 18, his Fig. 6) for the
     infinitely permeable cylinder and with GE eq. 10, with the two values his worked examples
     read from Fig. 6 (0.1 at l/d = 6.73, 0.012 at l/d = 64).
 
     Args:
-        path: output PNG path.
+        path: PNG file to write (optional).
         l_over_d: l/d values (default 1 to 1000).
     """
     g = _grid(np.geomspace(1.0, 1000.0, 31) if l_over_d is None else l_over_d)
@@ -172,14 +176,14 @@ def torque_to_weight_curves(materials=None, l_over_d=None) -> dict[str, np.ndarr
     return out
 
 
-def plot_torque_to_weight(path, *, materials=None, l_over_d=None) -> Path:
+def plot_torque_to_weight(path=None, *, materials=None, l_over_d=None):
     """Normalised torque-to-weight ratio of cylindrical permanent magnets against l/d (Glass
     eq. 11 and Fig. 5): operating point on the load line U(l/d) of the infinitely permeable
     cylinder, R_s(l/d) of the same, for each material's (illustrative) intrinsic curve, with
     Glass's eq. 12 point (3.6e-2 in/Oe for Alnico 5 at l/d = 4).
 
     Args:
-        path: output PNG path.
+        path: PNG file to write (optional).
         materials: :class:`~hystjax.design.PermanentMagnetMaterial` objects (default: Alnico 5,
             Alnico 9, ceramic).
         l_over_d: l/d values (default 0.5 to 100).
@@ -187,27 +191,39 @@ def plot_torque_to_weight(path, *, materials=None, l_over_d=None) -> Path:
     c = torque_to_weight_curves(materials, l_over_d)
     g = c.pop("l_over_d")
     fig, (ax,) = _figure(1, width=6.0)
+    colors = {}
     for name, tw in c.items():
-        ax.semilogx(g, tw * 1e2, label=name)
-    ax.plot([4.0], [3.6], "ks", label="Glass eq. 12 (Alnico 5)")
+        colors[name] = ax.semilogx(g, tw * 1e2, label=name)[0].get_color()
+    alnico5 = design.ALNICO_5.name
+    ax.plot([4.0], [3.6], "s", color=colors.get(alnico5, "k"), mec="k",
+            label="Glass eq. 12: Alnico 5 at l/d = 4")
+    if alnico5 in colors:
+        here = float(design.ALNICO_5.torque_to_weight(4.0))
+        ax.annotate(
+            f"Glass eq. 12: 3.6 for Alnico 5 at l/d = 4 (his U = 17.5, R_s = 0.81);\n"
+            f"this Alnico 5 curve there: {here * 1e2:.2f} (U = {design.load_factor(4.0):.1f}, "
+            f"R_s = {design.shortening_ratio(4.0):.2f});\nthe Alnico 9 curve crosses it there",
+            xy=(4.0, 3.6), xytext=(0.03, 0.83), textcoords="axes fraction", fontsize=7,
+            color=colors[alnico5], arrowprops={"arrowstyle": "->", "color": colors[alnico5]})
     ax.set(
         xlabel="l/d",
         ylabel="T_o / (W_m H_a)  [1e-2 in/Oe]",
         title="Torque-to-weight of cylindrical magnets (eq. 11)",
     )
+    ax.set_ylim(0.0, 1.35 * max(float(np.max(tw)) for tw in c.values()) * 1e2)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower right")
     return _save(fig, path)
 
 
-def plot_coil_array_uniformity(path, *, tolerance: float = 0.01, grid_points: int = 121) -> Path:
+def plot_coil_array_uniformity(path=None, *, tolerance: float = 0.01, grid_points: int = 121):
     """The Telstar coil array (radius r; N I at +-r/4, 7/3 N I at +-r) against a Helmholtz pair
     of the same radius: the axial field normalised to the centre (Glass Fig. 10), and maps of
     the relative deviation |B - B_0| / |B_0| in the meridian plane with the sphere of uniform
     field at ``tolerance``.
 
     Args:
-        path: output PNG path.
+        path: PNG file to write (optional).
         tolerance: relative deviation defining the uniform region (dimensionless, e.g. 0.01).
         grid_points: points per side of the deviation maps (>= 11).
     """

@@ -996,6 +996,8 @@ def _is_png(path):
 
 
 def test_design_plots(tmp_path):
+    from matplotlib.figure import Figure
+
     from hystjax import design_plots
 
     g = np.array([0.5, 2.0, 10.0, 60.0])
@@ -1005,8 +1007,12 @@ def test_design_plots(tmp_path):
         design_plots.plot_torque_to_weight(tmp_path / "tw.png", l_over_d=g),
         design_plots.plot_coil_array_uniformity(tmp_path / "coils.png", grid_points=21),
     ]
-    for out in outs:
+    for fig, name in zip(outs, ("demag.png", "fa.png", "tw.png", "coils.png")):
+        out = tmp_path / name
+        assert isinstance(fig, Figure) and fig.axes  # a notebook shows it inline
         assert out.exists() and _is_png(out) and out.stat().st_size > 10_000
+    assert isinstance(design_plots.plot_aspect_ratio_factor(l_over_d=g), Figure)  # no file
+    assert not (tmp_path / "None").exists()
     curves = design_plots.demag_curves(g)
     assert np.isnan(curves["ge_eq10"][:2]).all() and np.isfinite(curves["ge_eq10"][2:]).all()
     assert curves["shortening_ratio"] == pytest.approx(design.shortening_ratio(g))

@@ -1,8 +1,5 @@
-"""Execute notebooks/design.ipynb end to end (small size) and check what it computed.
-
-The code cells are run in order with ``exec`` in one fresh namespace, in a temporary folder,
-with the matplotlib Agg backend; no Jupyter needed.
-"""
+"""Execute notebooks/design.ipynb end to end (small size), twice in the same folder as a user's
+"Run All" twice would, and check what it computed and that its charts show inline."""
 
 from __future__ import annotations
 
@@ -54,3 +51,8 @@ def test_notebook_runs_and_sizes_the_hardware(tmp_path, monkeypatch):
         png = tmp_path / name
         assert png.exists() and png.stat().st_size > 10_000
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the three charts show inline, below the cell that draws them
+    shown = notebook_runner.figures(namespace)
+    assert sum(len(f) for f in shown.values()) == 3
+    titles = [ax.get_title() for figs in shown.values() for fig in figs for ax in fig.axes]
+    assert "Torque-to-weight of cylindrical magnets (eq. 11)" in titles
