@@ -66,7 +66,7 @@ def random_points(rng, n=N_POINTS, r_max=8500.0):
 
 
 def test_matches_ppigrf():
-    ppigrf = pytest.importorskip("ppigrf", reason="ppigrf (test extra) is the IGRF reference")
+    import ppigrf  # the IGRF reference: a required test dependency ([test] extra), never skipped
     rng = np.random.default_rng(2025)
     r, _, _, _ = random_points(rng)
     theta = np.degrees(np.arccos(rng.uniform(-1.0, 1.0, N_POINTS)))  # uniform on the sphere
@@ -218,7 +218,7 @@ def test_packaged_json():
     assert np.all(g[:, upper] == 0) and np.all(h[:, upper] == 0)
     assert np.all(h[:, :, 0] == 0) and np.all(g[:, 0, 0] == 0)
     # Reproducible from the IAGA file shipped with ppigrf (which we do not store).
-    ppigrf = pytest.importorskip("ppigrf")
+    import ppigrf  # a required test dependency ([test] extra), never skipped
     shc = Path(ppigrf.__file__).parent / "IGRF14.shc"
     spec = importlib.util.spec_from_file_location(
         "make_igrf_data", Path(__file__).parents[1] / "tools" / "make_igrf_data.py")

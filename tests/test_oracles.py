@@ -1,0 +1,185 @@
+"""Independent oracles: each expected value here is built from published constants, an
+established package (scipy's rotations, ppigrf) or the report's equations written out by hand,
+never from the function under test.
+
+* the field each rod sees and the magnetic torque at one state, from a hand-built attitude
+  (scipy) and field: H = 1e4 (axis . B) Oe, tau = m x B, to rtol 1e-12;
+* J2 against its published value, and the J2 node rate against a published sun-synchronous
+  inclination;
+* the simulator's geomagnetic field along an orbit against ppigrf, with the Earth's rotation
+  (IAU 1982 GMST, Vallado eq. 3-47) and the date built here, to < 1 nT;
+* eq. 75's parabolic slide of the interpolation coefficient, evaluated by hand at the middle of a
+  branch, to 1e-9 B_tip.
+
+All numbers SI unless stated (the rods: H in Oe, B in G). float64 comes from conftest.py.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from analytic_loop import make_curves
+from scipy.spatial.transform import Rotation
+
+from hystjax import hysteresis, orbit, presets, simulator
+
+CURVES = make_curves()
+
+
+# --------------------------------------------------------------------------------------------
+# the field along each rod and the magnetic torque
+
+
+def test_rod_field_and_magnetic_torque_from_a_hand_built_state():
+    """observe() at an arbitrary attitude: the body field is C_bi B_eci with C_bi the passive
+    rotation of the scalar-first quaternion (scipy's active matrix, transposed); each rod's field
+    is 1e4 x (axis . B_body [T]) Oe; the torque is (m_residual + sum_i k_i B_i axis_i) x B_body.
+    A 2 % slip in the rods' field or a transposed rotation changes them by far more than 1e-12."""
+    params, config, initial, _ = presets.build(presets.get("nwl"), curves=CURVES)
+    sc = dataclasses.replace(params.spacecraft, residual_moment=jnp.array([0.3, -0.2, 0.5]))
+    params = dataclasses.replace(params, spacecraft=sc)
+    state = simulator.initial_state(params, config, **initial)
+    q = np.array([0.3, -0.5, 0.6, 0.2])
+    q /= np.linalg.norm(q)
+    t = 1234.5
+    state = dataclasses.replace(state, q=jnp.asarray(q), t=jnp.asarray(t))
+    obs = jax.jit(simulator.observe, static_argnums=1)(params, config, state)
+
+    env = simulator.environment(params, config, t)
+    c_bi = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix().T  # scipy: scalar last
+    b_body = c_bi @ np.asarray(env.b_eci)  # T
+    axes = np.asarray(sc.rod_axes)
+    h_rod = 1e4 * axes @ b_body  # Oe: in free space 1 Oe <-> 1e-4 T
+    b_rod = np.asarray(state.rods.b)  # G, the committed flux densities
+    moment = np.asarray(sc.residual_moment) + (np.asarray(sc.rod_moment_per_gauss) * b_rod) @ axes
+    np.testing.assert_allclose(np.asarray(obs["field_body"]), b_body * 1e9, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(obs["rod_H"]), h_rod, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(obs["torque_mag"]), np.cross(moment, b_body), rtol=1e-12)
+    # the same torque drives the dynamics: omega_dot = I^-1 (tau - omega x I omega) at stage 1
+    # of the step, with no gravity gradient in this configuration
+    cfg = dataclasses.replace(config, gravity_gradient=False, rod_update="report")
+    w = np.asarray(state.omega)
+    inertia = np.asarray(sc.inertia)
+    _, omega_dot, _ = simulator._derivatives(params, cfg, env, state.q, state.omega, state.rods.b)
+    expected = np.linalg.solve(inertia, np.cross(moment, b_body) - np.cross(w, inertia @ w))
+    np.testing.assert_allclose(np.asarray(omega_dot), expected, rtol=1e-10)
+
+
+# --------------------------------------------------------------------------------------------
+# J2 and the node rate
+
+
+def test_j2_is_the_published_value():
+    """J2 = 1.08262668e-3 (EGM96, Lemoine et al. 1998: C20 = -0.484165371736e-3, J2 = -sqrt(5)
+    C20); EGM2008 and WGS 84 differ from it by 3e-6 relative, a 0.5 % slip by 5e-3."""
+    # the code carries 9 significant digits (1.08262668e-3): 3e-9 relative
+    assert orbit.J2 == pytest.approx(math.sqrt(5.0) * 0.484165371736e-3, rel=1e-8)
+    assert orbit.MU_EARTH == pytest.approx(3.986004418e14, rel=1e-12)  # IERS 2010, m^3/s^2
+    assert orbit.R_EARTH_EQ == 6378137.0  # WGS 84, m
+
+
+def test_node_rate_of_a_sun_synchronous_orbit():
+    """A circular orbit at 800 km is sun-synchronous at an inclination of 98.6 deg (Wertz &
+    Larson, Space Mission Analysis and Design, 3rd ed., Fig. 6-8 / Table 6-4): its node turns
+    360 deg per tropical year, +0.98565 deg/day. The rounding of 98.6 deg (the exact value for
+    these constants is 98.603) puts the code's rate 3.6e-4 below; a 0.5 % error in J2 or in the
+    formula would put it 5e-3 off. The node also turns by that rate along the propagated orbit."""
+    o = orbit.Orbit.from_altitudes(800.0, 800.0, 98.6)
+    rate_deg_day = float(o.raan_rate) * 86400.0 * 180.0 / math.pi
+    assert rate_deg_day == pytest.approx(360.0 / 365.2422, rel=1.5e-3)
+    # along the orbit: released at the ascending node (RAAN 0, true anomaly 0), the satellite is
+    # back at the node after each whole period, at the right ascension the node has turned to
+    n = round(86400.0 / float(o.period))
+    t = n * float(o.period)
+    r, _ = orbit.state_eci(o, t)
+    x, y, z = (float(c) for c in r)
+    assert abs(z) < 1e-6 * float(o.semi_major_axis)
+    assert math.degrees(math.atan2(y, x)) == pytest.approx(rate_deg_day * t / 86400.0, abs=1e-9)
+
+
+# --------------------------------------------------------------------------------------------
+# the field along an orbit against ppigrf
+
+
+def _gmst_vallado(when: dt.datetime) -> float:
+    """Greenwich mean sidereal angle, rad: IAU 1982 (Vallado, Fundamentals of Astrodynamics,
+    eq. 3-47) with UT1 = UTC."""
+    jd = 2451545.0 + (when - dt.datetime(2000, 1, 1, 12)).total_seconds() / 86400.0
+    t = (jd - 2451545.0) / 36525.0
+    seconds = 67310.54841 + (876600.0 * 3600.0 + 8640184.812866) * t + 0.093104 * t**2 - 6.2e-6 * t**3
+    return math.radians((seconds % 86400.0) / 240.0)
+
+
+def test_simulator_field_along_an_orbit_matches_ppigrf():
+    """The simulator's IGRF field in inertial axes, at 24 points over two orbits of the ISS-like
+    quetzal1 orbit (epoch 2020-04-28 12:00 UTC): ppigrf at the same geocentric point and date,
+    the Earth-fixed position and field rotated here with Vallado's GMST. ppigrf interpolates its
+    coefficients in elapsed time, hystjax in Julian years: they differ by < 0.2 nT (see
+    test_geomag); an Earth turned by 0.01 deg moves the field by about 5 nT."""
+    import ppigrf  # the IGRF reference: a required test dependency ([test] extra), never skipped
+    params, config, _, _ = presets.build(presets.get("quetzal1"))
+    config = dataclasses.replace(config, field="igrf")
+    epoch = dt.datetime(2020, 4, 28, 12, 0, 0)
+    env_at = jax.jit(lambda t: simulator.environment(params, config, t))
+    worst = 0.0
+    for t in np.linspace(0.0, 2 * float(params.orbit.period), 24):
+        env = env_at(t)
+        when = epoch + dt.timedelta(seconds=float(t))
+        g = _gmst_vallado(when)
+        c, s = math.cos(g), math.sin(g)
+        r3 = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # ECI -> ECEF
+        x, y, z = r3 @ np.asarray(env.r_eci) / 1e3  # km
+        r = math.sqrt(x * x + y * y + z * z)
+        theta, phi = math.acos(z / r), math.atan2(y, x)
+        br, bt, bp = (float(np.ravel(a)[0]) for a in
+                      ppigrf.igrf_gc(r, math.degrees(theta), math.degrees(phi), when))
+        st, ct, sp, cp = math.sin(theta), math.cos(theta), math.sin(phi), math.cos(phi)
+        b_ecef = np.array([br * st * cp + bt * ct * cp - bp * sp,
+                           br * st * sp + bt * ct * sp + bp * cp,
+                           br * ct - bt * st])  # nT
+        b_eci = r3.T @ b_ecef
+        err = np.abs(np.asarray(env.b_eci) * 1e9 - b_eci).max()
+        worst = max(worst, float(err))
+    print(f"max |simulator - ppigrf| along the orbit: {worst:.3f} nT")
+    assert worst < 1.0
+
+
+# --------------------------------------------------------------------------------------------
+# eq. 75 by hand
+
+
+def test_parabolic_slide_of_eq_75_at_the_middle_of_a_branch():
+    """An ascending branch from a reversal point between reference curves 4 and 5 to the tip:
+    the lower and upper curves by eq. 70, k at the beginning (eq. 72) and the end (eq. 73), and at
+    half the range k = k_a + (k_c - k_a) (1/2)^2 (eq. 75, *parabolic*: a linear slide gives
+    k_a + (k_c - k_a) / 2), B from eq. 76. All with numpy polynomials, compared with the
+    tracer's curve evaluation to 1e-9 B_tip."""
+    coeffs = np.asarray(CURVES.coefficients)
+    h_tip, b_tip = float(CURVES.h_tip), float(CURVES.b_tip)
+    poly = np.polynomial.polynomial.polyval
+    b_begin = 0.5 * (coeffs[3, 0] + coeffs[4, 0])  # strictly between a0 of curves 4 and 5
+    h_begin, h_end, b_end = -0.2, h_tip, b_tip
+    lower, upper = 3, 4  # eq. 70: curve 5 is the first whose a0 exceeds b_begin
+    k_a = (b_begin - coeffs[lower, 0]) / (coeffs[upper, 0] - coeffs[lower, 0])  # eq. 72
+    x_e = h_end - h_begin  # eq. 69
+    lo, up = poly(x_e, coeffs[lower]), poly(x_e, coeffs[upper])
+    k_c = (b_end - lo) / (up - lo)  # eq. 73
+    x = 0.5 * x_e
+    k = k_a + (k_c - k_a) * 0.25  # eq. 75 at X / X_E = 1/2
+    expected = k * poly(x, coeffs[upper]) + (1.0 - k) * poly(x, coeffs[lower])  # eq. 76
+    got = float(hysteresis.curve_flux_density(CURVES, h_begin, b_begin, h_end, b_end, 1.0,
+                                              h_begin + x))
+    assert got == pytest.approx(expected, abs=1e-9 * b_tip)
+    linear = k_a + (k_c - k_a) * 0.5
+    wrong = linear * poly(x, coeffs[upper]) + (1.0 - linear) * poly(x, coeffs[lower])
+    assert abs(wrong - expected) > 1e3 * 1e-9 * b_tip  # the test tells the two slides apart
+    # and the branch passes through both of its end points (the purpose of eqs. 72, 73, 75)
+    at = lambda h: float(hysteresis.curve_flux_density(CURVES, h_begin, b_begin, h_end, b_end, 1.0, h))  # noqa: E731
+    assert at(h_begin) == pytest.approx(b_begin, abs=1e-9 * b_tip)
+    assert at(h_end) == pytest.approx(b_end, abs=1e-9 * b_tip)
