@@ -10,7 +10,6 @@ from pathlib import Path  # noqa: E402
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-import pytest  # noqa: E402
 
 from hystjax import geomag  # noqa: E402
 
