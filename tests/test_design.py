@@ -980,10 +980,8 @@ def test_bad_input_is_a_one_line_value_error_naming_the_argument(call, argname):
 def test_existing_rod_functions_unchanged():
     # hystjax.presets builds its rod constants from these; their results must not move
     assert design.rod_volume_cm3(1.0, 0.001) == math.pi * 0.05**2 * 100.0
-    assert (
-        design.rod_moment_per_gauss(1.0, 0.001, 0.5)
-        == 0.5 * design.rod_volume_cm3(1.0, 0.001) / (4 * math.pi) * 1e-3
-    )
+    # by hand: 0.5 x (pi 0.05^2 cm^2 x 100 cm) / (4 pi) emu/G = 0.5 x 0.0625 x 1e-3 A m^2/G
+    assert design.rod_moment_per_gauss(1.0, 0.001, 0.5) == pytest.approx(3.125e-5, rel=1e-12)
     assert design.a_m2_per_gauss_to_ft_lb_per_oe_kg(1e-3) == 1.0 * 1e3 * (1e-7 / 1.3558179483314004)
 
 

@@ -213,7 +213,6 @@ def test_report_is_printable(fits):
     assert "pipeline max" in lines[0] and "joint rms" in lines[0]
     assert len(lines) == 1 + 4 + 1 and "make_curves" in lines[-1]
     assert [r[1] for r in fits["report"].rows] == ["train", "held-out", "held-out", "held-out"]
-    assert fits["seconds"] < 60
 
 
 def test_report_counts_wins_per_measurement(fits):

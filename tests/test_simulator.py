@@ -294,10 +294,17 @@ def test_rods_damp_libration_and_work_equals_jacobi_change(rod_update):
     assert np.all(np.isfinite(np.asarray(final.omega)))
     maxima = per_orbit_max(np.asarray(obs["orbit"]), np.asarray(obs["off_vertical"]))
     print(f"\n{rod_update}: per-orbit max off-vertical {np.round(maxima, 2).tolist()}")
-    # measured: first three orbits peak 35.4 deg, last three 33.1 deg (report), 33.7 (stage)
     assert len(maxima) >= DAMP_ORBITS
-    assert max(maxima[-3:]) < max(maxima[:3]) - 1.0
+    # Regression bands, measured with this table and orbit (the damping's size is checked
+    # independently at the rod level by the section 3.2 drag test below): the first three orbits
+    # peak 35.41 / 35.44 deg and the last three 33.11 / 33.66 deg (report / stage), a decay of
+    # 2.30 / 1.78 deg, while the rods take 3.114e-4 / 2.029e-4 J out of the libration. The bands
+    # (+-25 % of the decay, +-5 % of the work) fail when a quarter of the damping goes missing.
+    decay = max(maxima[:3]) - max(maxima[-3:])
+    expected_decay, expected_work = {"report": (2.30, -3.114e-4), "stage": (1.78, -2.029e-4)}[rod_update]
+    assert 0.75 * expected_decay < decay < 1.25 * expected_decay
     work = float(final.work)
+    assert work == pytest.approx(expected_work, rel=0.05)
     delta_j = float(jacobi_of_state(params, config, final) - jacobi_of_state(params, config, state))
     print(f"{rod_update}: dJ {delta_j:.6e} J, work {work:.6e} J")
     assert work < 0.0  # energy is dissipated
