@@ -316,8 +316,6 @@ def _residual_table(stages, out, stretch) -> str:
 def _fit_rig(args) -> int:
     """``hystjax fit --format rig``: rig recordings of the rod's major loop -> a Preisach model
     in the applied field -> generated reversal curves -> the GE table (fitting.rig)."""
-    import numpy as np
-
     from fitting import ge1964, readers, rig
 
     from .curves import check_curves
@@ -364,8 +362,8 @@ def _fit_rig(args) -> int:
                 degree=args.degree, extra=note)
     print(note)
     print(f"{'recording':40s} {'amplitude':>10s} {'B RMS err':>10s} {'B max err':>10s} {'area traced/measured':>21s}")
-    for loop in loops:
-        pred = rig.predict_loop(table, loop)
+    predictions = [rig.predict_loop(table, loop) for loop in loops]
+    for loop, pred in zip(loops, predictions, strict=True):
         print(f"{Path(loop.source).name:40s} {pred.h_amplitude_oe:9.4g}  {pred.rms_g:9.1f}  "
               f"{pred.max_g:9.1f}  {pred.area_ratio:20.3f}")
     print(f"wrote {out}: {table.coefficients.shape[0]} curves, tip {float(table.h_tip):.6g} Oe, "
@@ -373,47 +371,21 @@ def _fit_rig(args) -> int:
     for finding in check_curves(table):
         print(f"hystjax: warning: {out}: {finding}", file=sys.stderr)
     if args.plot:
-        from .plots import new_figure, save_figure
+        from fitting.plots import plot_rig_loops
 
-        fig, ax = new_figure(figsize=(7.5, 5.0))
-        for loop in loops:
-            pred = rig.predict_loop(table, loop)
-            line, = ax.plot(pred.h_oe, pred.b_measured_g, ".", ms=2, label=f"{Path(loop.source).name} (measured)")
-            ax.plot(np.r_[pred.h_oe, pred.h_oe[0]], np.r_[pred.b_traced_g, pred.b_traced_g[0]], "-",
-                    color=line.get_color(), lw=1)
-        ax.set(xlabel="H (applied) [Oe]", ylabel="B (centred) [G]",
-               title="rig loops (points) and the fitted table's traced steady loops (lines)")
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        save_figure(fig, args.plot)
+        plot_rig_loops(table, loops, predictions=predictions, path=args.plot,
+                       title="rig recordings and the fitted table's traced steady loops")
     return 0
 
 
 def _plot_fit(path, table, branches, d_m, stretch):
-    """Plot the data (curve 1 first, then the ascending curves in table order) in the table's
-    field, stretched like the table, with the table's curves and their residuals."""
-    import numpy as np
+    """Write ``path``: the data (curve 1 first, then the ascending curves) in the table's field,
+    stretched like the table, against the table's curves, with the curves over their usable
+    ranges and the residuals (:func:`fitting.plots.plot_fit`)."""
+    from fitting.plots import plot_fit
+    from fitting.readers import Branch
 
-    from .plots import new_figure, save_figure
-
-    fig, (ax, ax_res) = new_figure(1, 2, figsize=(12, 4.8))
-    coeffs = np.asarray(table.coefficients)
-    h_tip = float(table.h_tip)
-    for k, branch in enumerate(branches):
-        he, b = _in_table_field(branch, d_m, stretch)
-        row = 0 if k == 0 else 2 * k
-        x = he + h_tip if k == 0 else he - he[0]
-        model = np.polynomial.polynomial.polyval(x, coeffs[row])
-        line, = ax.plot(he, b, ".", ms=3, label=f"{branch.name} (curve {row + 1})")
-        ax.plot(he, model, "-", color=line.get_color(), lw=1)
-        ax_res.plot(he, model - b, "-", color=line.get_color(), lw=1)
-    ax.set_xlabel("H_e [Oe]")
-    ax.set_ylabel("B [G]")
-    ax.set_title("data (points) and fitted reference curves")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    ax_res.set_xlabel("H_e [Oe]")
-    ax_res.set_ylabel("fit - data [G]")
-    ax_res.set_title("residuals")
-    ax_res.grid(alpha=0.3)
-    save_figure(fig, path)
+    in_field = [Branch(br.name, br.kind, *_in_table_field(br, d_m, stretch)) for br in branches]
+    plot_fit(table, in_field, path=path,
+             title="data (points) and the table's curves (lines)"
+             + (", stretched like the table" if stretch is not None else ""))

@@ -10,15 +10,42 @@ from pathlib import Path
 import numpy as np
 
 
-def new_figure(rows: int = 1, cols: int = 1, *, figsize=(8.0, 4.5), **subplot_kw):
-    """A figure on its own Agg canvas and its axes (``squeeze``d like ``plt.subplots``), without
-    touching pyplot, so that library plots never change a notebook's backend."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+def _figure_class():
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize, layout="constrained")
+    class NotebookFigure(Figure):
+        """A matplotlib Figure that shows itself in Jupyter as a PNG (``_repr_png_``) whether or
+        not pyplot's inline backend is active."""
+
+        def _repr_png_(self):
+            import io
+
+            buf = io.BytesIO()
+            self.savefig(buf, format="png", dpi=FIGURE_DPI)
+            return buf.getvalue()
+
+    return NotebookFigure
+
+
+#: Resolution of saved and displayed figures, dots per inch.
+FIGURE_DPI = 110
+
+
+def new_figure(rows: int = 1, cols: int = 1, *, figsize=(8.0, 4.5), **subplot_kw):
+    """A figure on its own Agg canvas and its axes (``squeeze``d like ``plt.subplots``), without
+    touching pyplot, so that library plots never change a notebook's backend. The figure shows
+    inline in Jupyter as the value of a cell or through ``display(fig)``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    global _NOTEBOOK_FIGURE
+    if _NOTEBOOK_FIGURE is None:
+        _NOTEBOOK_FIGURE = _figure_class()
+    fig = _NOTEBOOK_FIGURE(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
     return fig, fig.subplots(rows, cols, **subplot_kw)
+
+
+_NOTEBOOK_FIGURE = None
 
 
 def save_figure(fig, path) -> Path:
@@ -29,7 +56,7 @@ def save_figure(fig, path) -> Path:
                                dir=target.resolve().parent)
     os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, dpi=FIGURE_DPI)
         os.chmod(tmp, 0o644)
         os.replace(tmp, target)
     finally:

@@ -333,3 +333,77 @@ def test_fit_command_warns_of_an_implausibly_low_permeability(tmp_path, capsys):
     err = capsys.readouterr().err
     warning = [line for line in err.splitlines() if line.startswith(f"hystjax: warning: {path}:")]
     assert rc == 0 and len(warning) == 1 and "B/H = 2.82 G/Oe" in warning[0] and "--b-unit" in warning[0]
+
+
+def _first_reach(coefficients, level, x_max):
+    """The smallest X in [0, x_max] where the polynomial reaches ``level`` (its real roots), or
+    None."""
+    c = np.array(coefficients, dtype=float)
+    c[0] -= level
+    roots = np.polynomial.polynomial.polyroots(c)
+    real = sorted(r.real for r in roots if abs(r.imag) < 1e-7 and -1e-12 <= r.real <= x_max)
+    return real[0] if real else None
+
+
+def test_plot_fit_shows_each_branch_numbers_the_curves_and_their_usable_ranges():
+    from matplotlib.colors import to_hex
+
+    from fitting.plots import plot_fit
+    from fitting.readers import Branch
+
+    branches = [Branch(name, kind, h, b) for name, kind, h, b in ring_data()]
+    table = ge1964.build_table(branches[0], branches[1:], h_tip_oe=H_TIP - D_M * B_TIP, b_tip_g=B_TIP,
+                               d_m=D_M)
+    fig = plot_fit(table, branches, d_m=D_M)
+    data_ax, curves_ax, residual_ax = fig.axes
+    # each branch its own colour and legend entry, with the table curve that stands for it (the
+    # ascending curves A1..A4 begin at increasing B: curves 3, 5, 7, 9)
+    legend = data_ax.get_legend()
+    assert [t.get_text() for t in legend.get_texts()] == [
+        "M+: curve 1", "A1: curve 3", "A2: curve 5", "A3: curve 7", "A4: curve 9"]
+    assert len({to_hex(h.get_color()) for h in legend.legend_handles}) == 5
+    assert len(residual_ax.get_legend().get_texts()) == 5
+    # every curve numbered, and drawn solid up to its usable range: curve 1 up to 2 H_tip, curve
+    # k >= 2 up to where curve k - 1 first reaches B_tip (section 4.3.1.2), dotted beyond
+    assert sorted(int(t.get_text()) for t in curves_ax.texts) == list(range(1, 12))
+    coeffs = np.asarray(table.coefficients)
+    h2, b_tip = 2.0 * float(table.h_tip), float(table.b_tip)
+    gids = {line.get_gid(): line for line in curves_ax.get_lines() if line.get_gid()}
+    solid = [gids[f"curve {k}"] for k in range(1, 12)]
+    dotted = [line for gid, line in gids.items() if gid.endswith("beyond")]
+    assert all(line.get_linestyle() == "-" for line in solid)
+    assert all(line.get_linestyle() == ":" for line in dotted)
+    for k, line in enumerate(solid):
+        below = None if k < 2 else _first_reach(coeffs[k - 1], b_tip, h2)
+        expected = h2 if below is None else below
+        assert line.get_xdata()[0] == 0.0
+        assert line.get_xdata()[-1] == pytest.approx(expected, abs=2e-3 * h2), k + 1
+    assert len(dotted) == sum(line.get_xdata()[-1] < h2 * (1 - 1e-9) for line in solid)
+    for line in dotted:
+        assert line.get_xdata()[-1] == pytest.approx(h2)
+
+
+def test_plot_rig_loops_shows_every_recording_and_its_area(curves):
+    from fitting import rig
+    from fitting.plots import plot_rig_loops
+    from fitting.readers import RigLoop
+
+    loops = []
+    for i, amp in enumerate((0.50, 0.52, 0.55)):
+        phase = np.linspace(0.0, 2 * np.pi, 200, endpoint=False)
+        h = -amp * np.cos(phase)  # from the negative peak, like a folded rig cycle
+        b = np.where(phase <= np.pi, LOOP.b_up(h), LOOP.b_down(h)) * (1.0 + 0.05 * i)
+        loops.append(RigLoop(source=f"run{i}.csv", h_oe=h, b_g=b, i_max=100, frequency_hz=1.0, n_cycles=1,
+                             pickup_sign=1, air_flux=0.0, drift_g_per_s=0.0, closure=0.0))
+    fig = plot_rig_loops(curves, loops)
+    loop_ax, _, area_ax = fig.axes
+    texts = [t.get_text() for t in loop_ax.get_legend().get_texts()]
+    for lp in loops:  # the loop integral of H dB over the closed cycle, G Oe
+        hc, bc = np.r_[lp.h_oe, lp.h_oe[0]], np.r_[lp.b_g, lp.b_g[0]]
+        area = float(np.sum(0.5 * (hc[1:] + hc[:-1]) * np.diff(bc)))
+        assert f"{lp.source}: measured, area {area:.0f} G Oe" in texts
+    bars = [p.get_height() for p in area_ax.patches if p.get_width() < 1.0]
+    np.testing.assert_allclose(bars, [lp.area_g_oe for lp in loops])
+    traced = [rig.predict_loop(curves, lp) for lp in loops]
+    dots = next(line for line in area_ax.get_lines() if line.get_marker() == "o")
+    np.testing.assert_allclose(dots.get_ydata(), [p.area_ratio * lp.area_g_oe for p, lp in zip(traced, loops)])

@@ -287,3 +287,13 @@ def test_the_main_job_shows_the_rods_capture_the_boom(tmp_path, capsys):
     assert summary["whole_orbits"] == len(env) == 200
     assert env[0] > 30.0 and max(env[-10:]) < 8.0
     assert all(summary["health"][k] == [0, 0, 0, 0] for k in ("overflow_count", "beyond_tip_count"))
+
+
+def test_library_figures_show_inline_in_jupyter():
+    """A Figure from hystjax.plots renders itself as PNG for IPython's display machinery
+    (``_repr_png_``), so it shows inline as a cell's value or through display(), with or without
+    pyplot's inline backend (checked by hand with nbconvert)."""
+    fig, ax = new_figure()
+    ax.plot([0, 1], [1, 0])
+    png = fig._repr_png_()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 1000
