@@ -23,6 +23,27 @@ from ._cli_common import fail
 DEFAULT_CHUNK = 64
 DEFAULT_OUT = "sweep"
 
+#: The flag of each :class:`hystjax.sweep.SweepSpec` field that has one.
+_FLAGS = {
+    "preset": "--preset",
+    "n": "--n",
+    "orbits": "--orbits",
+    "seed": "--seed",
+    "vary": "--vary",
+    "chunk": "--chunk",
+    "dt_s": "--dt",
+    "steps_per_save": "--steps-per-save",
+    "capacity": "--capacity",
+    "angle_threshold_deg": "--threshold-deg",
+    "rate_threshold_deg_s": "--rate-threshold-deg-s",
+    "metric": "--metric",
+}
+
+#: :func:`hystjax.sweep.run_sweep`'s words for its arguments (a message's beginning, then its
+#: advice), and the flags that stand for them.
+_ARGUMENT_PREFIXES = (("out=", "--out "), ("resume=True:", "--resume:"))
+_ARGUMENT_ADVICE = (("pass resume=True", "use --resume"), ("another out folder", "another --out"))
+
 
 def add_parser(sub) -> None:
     """Register the ``sweep`` subcommand on the ``add_subparsers`` object of the main parser."""
@@ -164,17 +185,6 @@ def run(args) -> int:
                 chunk = int(sweep.load_manifest(out)["chunk"])
             except (ValueError, KeyError, TypeError):
                 pass  # run_sweep reports the bad manifest
-    names = {
-        "n": "--n",
-        "orbits": "--orbits",
-        "seed": "--seed",
-        "chunk": "--chunk",
-        "dt_s": "--dt",
-        "steps_per_save": "--steps-per-save",
-        "capacity": "--capacity",
-        "angle_threshold_deg": "--threshold-deg",
-        "rate_threshold_deg_s": "--rate-threshold-deg-s",
-    }
     try:
         spec = sweep.SweepSpec(
             args.preset,
@@ -193,19 +203,12 @@ def run(args) -> int:
             metric=args.metric,
         )
     except ValueError as exc:
-        message = str(exc)
-        for field, flag in names.items():
-            if message.startswith((f"{field}:", f"{field} ")):
-                message = flag + message[len(field) :]
-                break
-        return fail(
-            message.replace("vary ", "--vary ", 1) if message.startswith("vary ") else message
-        )
+        return fail(_as_cli(str(exc)))
     t0 = time.perf_counter()
     try:
         result = sweep.run_sweep(spec, out, resume=args.resume, progress=not args.no_progress)
     except ValueError as exc:
-        return fail(str(exc))
+        return fail(_as_cli(str(exc)))
     except KeyboardInterrupt:
         print(
             f"hystjax: interrupted; the finished chunks are in {out}: continue with the same "
@@ -281,6 +284,27 @@ def _split_cpu(jax, count) -> None:
             jax.config.update("jax_num_cpu_devices", int(count))
         except (RuntimeError, ValueError, AttributeError):
             pass  # backends already initialised (e.g. called from Python): keep their devices
+
+
+def _as_cli(message: str) -> str:
+    """A one-line message of :mod:`hystjax.sweep` in the command line's words: the SweepSpec field
+    it begins with, the run_sweep arguments it names and the setting a refused resume names become
+    their flags (``dt_s`` -> ``--dt``, ``out=DIR`` -> ``--out DIR``, ``resume=True`` ->
+    ``--resume``)."""
+    for field, flag in _FLAGS.items():
+        if message.startswith((f"{field}:", f"{field} ")):
+            message = flag + message[len(field) :]
+            break
+    for words, flag in _ARGUMENT_PREFIXES:
+        if message.startswith(words):
+            message = flag + message[len(words) :]
+    for words, flag in _ARGUMENT_ADVICE:
+        message = message.replace(words, flag)
+    head, sep, tail = message.partition("for other settings: ")
+    field = tail.split(" ", 1)[0]
+    if sep and field in _FLAGS:
+        message = head + sep + _FLAGS[field] + tail[len(field) :]
+    return message
 
 
 def _orbits(x) -> str:

@@ -1109,7 +1109,7 @@ def load_manifest(out: str | os.PathLike) -> dict | None:
 
 def _check_resume(out: Path, old: dict, key: dict) -> None:
     if old.get("format") != FORMAT_TAG:
-        raise ValueError(f"--resume: {out}/manifest.json is not a {FORMAT_TAG} manifest")
+        raise ValueError(f"resume=True: {out}/manifest.json is not a {FORMAT_TAG} manifest")
     for name, value in key.items():
         if old.get(name) != value:
             if isinstance(value, dict) or isinstance(old.get(name), dict):
@@ -1117,8 +1117,8 @@ def _check_resume(out: Path, old: dict, key: dict) -> None:
             else:
                 detail = f"is {old.get(name)!r}, requested {value!r}"
             raise ValueError(
-                f"--resume: {out}/manifest.json was written for other settings: {name} "
-                f"{detail}; repeat the original settings or use another --out"
+                f"resume=True: {out}/manifest.json was written for other settings: {name} "
+                f"{detail}; repeat the original settings or choose another out folder"
             )
 
 
@@ -1136,7 +1136,9 @@ def run_sweep(
 
     With ``out``: writes the manifest first, then one chunk file as each chunk completes, and at
     the end ``results.npz``, ``members.csv``, ``summary.json`` and (``plots``) the PNG plots. An
-    existing manifest in ``out`` is an error unless ``resume`` (then it must match ``spec``).
+    existing manifest in ``out`` is an error unless ``resume``; with ``resume`` the manifest must
+    exist and match ``spec``, every chunk file of it is reused and only the missing chunks run (a
+    finished sweep runs none: it is read back and its final files written again).
     Without ``out``: everything stays in memory. ``on_chunk(i, results)`` is called after chunk
     ``i`` is written (a hook for progress or tests). Returns the :class:`SweepResult`.
     """
@@ -1164,15 +1166,15 @@ def run_sweep(
     if out is not None:
         out = Path(out)
         if out.exists() and not out.is_dir():
-            raise ValueError(f"--out {out}: exists and is not a folder")
+            raise ValueError(f"out={out}: exists and is not a folder")
         old = load_manifest(out)
         if old is not None and not resume:
             raise ValueError(
-                f"--out {out}: holds a sweep already (manifest.json); use --resume to "
-                "continue it or choose another folder"
+                f"out={out}: holds a sweep already (manifest.json); pass resume=True to "
+                "continue it (a finished sweep is read back) or choose another out folder"
             )
         if resume and old is None:
-            raise ValueError(f"--resume: {out}/manifest.json not found; nothing to resume")
+            raise ValueError(f"resume=True: {out}/manifest.json not found; nothing to resume")
         if old is not None:
             _check_resume(out, old, key)
             for i, (a, b) in enumerate(ranges):
@@ -1211,7 +1213,7 @@ def run_sweep(
         write_text_atomic(out / "members.csv", members_csv(members, manifest["provenance"]))
         write_text_atomic(out / "summary.json", _dumps(summary))
         if plots:
-            plot_sweep(members, summary, out, title=_title(spec, setup))
+            plot_sweep(members, summary, out)
         write_text_atomic(out / "manifest.json", _dumps(manifest))
     return SweepResult(members, summary, manifest, out)
 
@@ -1382,9 +1384,13 @@ def _fmt(x) -> str:
     return repr(float(x))
 
 
-def _title(spec: SweepSpec, setup: Setup) -> str:
-    vary = ", ".join(f"{k}={v}" for k, v in sorted(spec.vary.items())) or "attitude=so3"
-    return f"{spec.preset_name}: {spec.n} members, {spec.orbits} orbits, seed {spec.seed}; {vary}"
+def _title(summary: dict) -> str:
+    """The plots' default title: preset, members, orbits, seed and distributions of a summary."""
+    vary = ", ".join(f"{k}={v}" for k, v in sorted(summary["vary"].items())) or "attitude=so3"
+    return (
+        f"{summary['preset']}: {summary['n']} members, {summary['orbits']} orbits, "
+        f"seed {summary['seed']}; {vary}"
+    )
 
 
 def _wrapped(text: str, width_in: float, fontsize: float) -> str:
@@ -1394,15 +1400,46 @@ def _wrapped(text: str, width_in: float, fontsize: float) -> str:
     return "\n".join(textwrap.wrap(text, chars)) if text else ""
 
 
-def sweep_figures(members: dict, summary: dict, *, title: str = "") -> dict:
-    """The sweep's plots as matplotlib Figures, by file name: ``settling.png`` (histogram and CDF
-    of the headline settling time, or the statement that no member settled), ``envelopes.png``
-    (fan of the whole orbits' envelopes: median, 25-75 % and 5-95 % bands, a few members) and
-    ``outcomes.png`` (fraction inverted / upright within the threshold per whole orbit). Titles
-    are wrapped to the figure's width; axes of counts have integer ticks."""
-    from matplotlib.ticker import MaxNLocator
+#: The rate envelope is drawn on a log axis when its 95th percentile exceeds its 5th by more
+#: than this factor (a decay over decades); else on a linear axis from 0, where a decline of some
+#: percent shows.
+RATE_LOG_AXIS_SPAN = 30.0
+
+
+def nearer_vertical_envelope_deg(members: dict) -> np.ndarray:
+    """(members, whole orbits) the largest angle of the boom from the nearer vertical in each whole
+    orbit, deg: min(max off-vertical, 180 deg - min off-vertical). It is the libration amplitude of
+    a boom captured upright or upside-down alike, and above 90 deg exactly when the boom crossed
+    the horizon in that orbit (tumbling)."""
+    emax = np.asarray(members["envelope_max_off_vertical_deg"], float)
+    emin = np.asarray(members["envelope_min_off_vertical_deg"], float)
+    return np.minimum(emax, 180.0 - emin)
+
+
+def sweep_figures(members: dict, summary: dict, *, title: str | None = None) -> dict:
+    """The sweep's plots as matplotlib Figures, by file name.
+
+    * ``settling.png``: histogram and CDF of the headline settling time (orbits), or the
+      statement that no member settled.
+    * ``envelopes.png``: fan (median, 25-75 % and 5-95 % of the members, percentiles by numpy's
+      method "lower" like :func:`summarize`'s) of each whole orbit's envelope, with the settling
+      threshold drawn and named. Off-vertical metric: the largest angle from the nearer vertical
+      (:func:`nearer_vertical_envelope_deg`, deg, so a boom captured upside-down counts by its
+      libration, not as 180 deg), on 0-180 deg with the 90 deg line above which the boom crossed
+      the horizon when the 95th percentile exceeds 60 deg, else on the libration's own range.
+      Rate metric: the max |omega| (deg/s), on a linear axis from 0 unless it spans more than
+      :data:`RATE_LOG_AXIS_SPAN` (then log).
+    * ``outcomes.png``: fraction of the members inverted / upright within the threshold, and
+      below / above the horizon, in each whole orbit.
+
+    ``title`` defaults to the summary's preset, size, seed and distributions. Titles are wrapped
+    to the figure's width, legends lie outside the data, axes of counts have integer ticks.
+    """
+    from matplotlib.ticker import MaxNLocator, MultipleLocator
 
     from .plots import new_figure
+
+    title = _title(summary) if title is None else title
 
     rate = summary["metric"] == "rate"
     thr = summary["rate_threshold_deg_s"] if rate else summary["angle_threshold_deg"]
@@ -1455,34 +1492,58 @@ def sweep_figures(members: dict, summary: dict, *, title: str = "") -> dict:
     fig.suptitle(_wrapped(title, 10.5, 9), fontsize=9)
     figures["settling.png"] = fig
 
-    env = np.asarray(
-        members["envelope_max_rate_deg_s" if rate else "envelope_max_off_vertical_deg"], float
-    )
+    if rate:
+        env = np.asarray(members["envelope_max_rate_deg_s"], float)
+    else:
+        env = nearer_vertical_envelope_deg(members)
     whole = env.shape[-1]
     k = np.arange(1, whole + 1)
-    fig, ax = new_figure(figsize=(9, 4.8))
-    p = np.nanpercentile(env, [5, 25, 50, 75, 95], axis=0) if env.size else np.zeros((5, whole))
-    ax.fill_between(k, p[0], p[4], color="tab:blue", alpha=0.15, label="5-95 %")
+    fig, ax = new_figure(figsize=(10, 4.8))
+    # method "lower", as the summary's percentiles: every line is some member's value
+    p = (
+        np.nanpercentile(env, [5, 25, 50, 75, 95], axis=0, method="lower")
+        if env.size
+        else np.zeros((5, whole))
+    )
+    ax.fill_between(k, p[0], p[4], color="tab:blue", alpha=0.15, label="5-95 % of the members")
     ax.fill_between(k, p[1], p[3], color="tab:blue", alpha=0.3, label="25-75 %")
     ax.plot(k, p[2], color="tab:blue", lw=2, label="median")
-    for row in env[: min(8, n)]:
-        ax.plot(k, row, color="0.4", lw=0.5, alpha=0.6)
-    ax.axhline(thr, color="tab:red", ls="--", lw=1, label="threshold")
-    ax.set_xlabel("orbit")
-    ax.set_ylabel(
-        "max |omega| in the orbit [deg/s]" if rate else "max off-vertical in the orbit [deg]"
-    )
     if rate:
-        ax.set_yscale("log")
+        ax.axhline(
+            thr, color="tab:red", ls="--", lw=1, label=f"threshold {thr:g} deg/s (settled below)"
+        )
+        ax.set_ylabel("max |omega| in the orbit [deg/s]")
+        positive = p[0][p[0] > 0]
+        if positive.size and np.nanmax(p[4]) > RATE_LOG_AXIS_SPAN * np.nanmin(positive):
+            ax.set_yscale("log")
+        else:
+            ax.set_ylim(0, 1.05 * max(float(np.nanmax(p[4])) if env.size else thr, thr))
+    else:
+        ax.axhline(
+            thr, color="tab:red", ls="--", lw=1, label=f"threshold {thr:g} deg (settled below)"
+        )
+        top = float(np.nanmax(p[4])) if env.size else 180.0
+        if top > 60:  # the whole range, with the horizon
+            ax.axhline(
+                90, color="0.3", ls=":", lw=1, label="90 deg: above, the boom crossed the horizon"
+            )
+            ax.set_ylim(0, 180)
+            ax.yaxis.set_major_locator(MultipleLocator(30))
+        else:  # every member captured: the libration's own range
+            ax.set_ylim(0, 5 * math.ceil(1.15 * max(top, thr) / 5))
+        label = "largest angle from the nearer vertical in the orbit [deg]"
+        ax.set_ylabel(_wrapped(label, 4.2, 10))
+    ax.set_xlabel("orbit")
+    ax.set_xlim(k[0] - 0.5 if whole else 0, k[-1] + 0.5 if whole else 1)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(_wrapped(title, 8.5, 9), fontsize=9)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    ax.set_title(_wrapped(title, 7.5, 9), fontsize=9)
     figures["envelopes.png"] = fig
 
     emin = np.asarray(members["envelope_min_off_vertical_deg"], float)
     emax = np.asarray(members["envelope_max_off_vertical_deg"], float)
     athr = summary["angle_threshold_deg"]
-    fig, ax = new_figure(figsize=(9, 4.2))
+    fig, ax = new_figure(figsize=(10, 4.2))
     for values, style, colour, label in (
         (emin >= 180 - athr, "o-", "tab:red", f"inverted: within {athr:g} deg of nadir all orbit"),
         (emax < athr, "o-", "tab:green", f"upright: within {athr:g} deg of zenith all orbit"),
@@ -1503,12 +1564,12 @@ def sweep_figures(members: dict, summary: dict, *, title: str = "") -> dict:
     ax.set_ylabel("fraction of members")
     ax.set_title(
         _wrapped(
-            f"captured: inverted {summary['fraction_inverted']:.2f} at the end; {title}", 8.5, 9
+            f"captured: inverted {summary['fraction_inverted']:.2f} at the end; {title}", 7.0, 9
         ),
         fontsize=9,
     )
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     figures["outcomes.png"] = fig
     for name in ("envelopes.png", "outcomes.png"):  # orbit numbers: integer ticks
         figures[name].axes[0].xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -1517,7 +1578,7 @@ def sweep_figures(members: dict, summary: dict, *, title: str = "") -> dict:
     return figures
 
 
-def plot_sweep(members: dict, summary: dict, out, *, title: str = "") -> list[Path]:
+def plot_sweep(members: dict, summary: dict, out, *, title: str | None = None) -> list[Path]:
     """Write the :func:`sweep_figures` to ``out`` as PNG files (atomically); returns their
     paths."""
     from .plots import save_figure

@@ -241,8 +241,19 @@ def test_results_do_not_depend_on_chunk_size_or_resume(reference, tmp_path):
     assert manifest["chunks_done"] == [0] and not manifest["complete"]
     partial = sweep.load_sweep(out)  # the finished chunk is readable on its own
     assert partial.summary["n"] == 4
-    with pytest.raises(ValueError, match="--resume"):  # no silent overwrite
+    with pytest.raises(ValueError) as info:  # no silent overwrite
         sweep.run_sweep(spec(chunk=4), out, progress=False)
+    # the Python API's message names its own arguments, not the command line's flags
+    message = str(info.value)
+    assert message.startswith(f"out={out}: holds a sweep already") and "pass resume=True" in message
+    assert "--" not in message.replace(str(out), "")
+    with pytest.raises(ValueError) as info:
+        sweep.run_sweep(spec(chunk=4, seed=9), out, resume=True, progress=False)
+    message = str(info.value)
+    assert message.startswith("resume=True:") and "seed is 3, requested 9" in message
+    assert "another out folder" in message and "--" not in message.replace(str(out), "")
+    with pytest.raises(ValueError, match=r"^resume=True: .* nothing to resume$"):
+        sweep.run_sweep(spec(chunk=4), tmp_path / "none", resume=True, progress=False)
 
     def resume():
         seen.clear()
@@ -457,17 +468,25 @@ def test_cli_writes_the_files_and_refuses_a_mismatched_resume(reference, tmp_pat
     assert code == 0, err
     # other settings: one line naming what differs, exit 2, nothing changed
     before = (out / "manifest.json").read_text()
-    for extra, word in ((["--resume"], "seed"), (["--resume", "--chunk", "3"], "chunk")):
-        code, _, err = run_main(sweep_argv(out, *extra, seed=9 if word == "seed" else 3), capsys)
-        assert code == 2 and err.count("\n") == 1 and err.startswith("hystjax: error: --resume"), (
+    for extra, words in (
+        (["--resume"], "--seed is 3, requested 9"),
+        (["--resume", "--chunk", "3"], "--chunk is 4, requested 3"),
+    ):
+        code, _, err = run_main(sweep_argv(out, *extra, seed=9 if "seed" in words else 3), capsys)
+        assert code == 2 and err.count("\n") == 1 and err.startswith("hystjax: error: --resume:"), (
             err
         )
-        assert word in err and "Traceback" not in err
+        assert words in err and "another --out" in err and "Traceback" not in err
+        assert "resume=True" not in err and "out=" not in err
     assert (out / "manifest.json").read_text() == before
     code, _, err = run_main(sweep_argv(tmp_path / "none", "--resume"), capsys)
     assert code == 2 and "nothing to resume" in err and err.count("\n") == 1
     code, _, err = run_main(sweep_argv(out), capsys)  # no --resume on a used folder
-    assert code == 2 and "--resume" in err and err.count("\n") == 1
+    assert code == 2 and err.count("\n") == 1, err
+    assert (
+        err.startswith(f"hystjax: error: --out {out}: holds a sweep already")
+        and "use --resume" in err
+    )
 
 
 @pytest.mark.parametrize(
@@ -639,11 +658,13 @@ def test_sweep_plots_fit_their_titles_and_count_in_integers(reference):
             "inertia_yy_scale": "loguniform(0.8, 1.25)",
         }
     )
-    title = sweep._title(long, None)
-    assert len(title) > 200
     members = dict(reference.members)
     members["settling_time_orbits"] = np.array([0.5, 1.2, 1.3, np.inf, 2.0, 0.1])
-    figures = sweep.sweep_figures(members, reference.summary, title=title)
+    summary = sweep.summarize(members, long)
+    title = sweep._title(summary)  # the default title: preset, size, seed and distributions
+    assert len(title) > 200 and title.startswith("nwl: 6 members, 3 orbits, seed 3; attitude=rpy")
+    figures = sweep.sweep_figures(members, summary)
+    assert figures["envelopes.png"].axes[0].get_title().replace("\n", " ") == title
     assert set(figures) == {"settling.png", "envelopes.png", "outcomes.png"}
     for fig in figures.values():
         _texts_inside(fig)
@@ -665,3 +686,51 @@ def test_settling_plot_says_when_no_member_settled(reference, tmp_path):
     assert len(hist.get_yticks()) == 0 and not hist.patches  # no empty bars, no fake counts
     paths = sweep.plot_sweep(members, reference.summary, tmp_path, title="t")
     assert [p.name for p in paths] == ["settling.png", "envelopes.png", "outcomes.png"]
+
+
+def test_envelope_plot_shows_the_nearer_vertical_the_threshold_and_a_linear_rate_decline(reference):
+    members = dict(reference.members)
+    # one member captured upside-down (160-175 deg off the zenith), one librating upright
+    members["envelope_max_off_vertical_deg"] = members["envelope_max_off_vertical_deg"].copy()
+    members["envelope_min_off_vertical_deg"] = members["envelope_min_off_vertical_deg"].copy()
+    members["envelope_max_off_vertical_deg"][0] = [175.0, 174.0, 173.0]
+    members["envelope_min_off_vertical_deg"][0] = [160.0, 162.0, 164.0]
+    members["envelope_max_off_vertical_deg"][1] = [40.0, 35.0, 30.0]
+    members["envelope_min_off_vertical_deg"][1] = [1.0, 1.0, 1.0]
+    near = sweep.nearer_vertical_envelope_deg(members)
+    np.testing.assert_array_equal(near[0], [20.0, 18.0, 16.0])  # 180 - min: its libration
+    np.testing.assert_array_equal(near[1], [40.0, 35.0, 30.0])
+
+    def check(fig, threshold_label):
+        ax = fig.axes[0]
+        _texts_inside(fig)
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert threshold_label in labels, labels
+        fig.canvas.draw()
+        legend = ax.get_legend().get_window_extent()
+        assert legend.x0 >= ax.get_window_extent().x1  # outside the data
+        return ax
+
+    ax = check(
+        sweep.sweep_figures(members, reference.summary)["envelopes.png"],
+        "threshold 15 deg (settled below)",
+    )
+    median = next(line for line in ax.get_lines() if line.get_label() == "median")
+    # the median of 6 members as summary.json's p50: the lower middle one, the 3rd smallest
+    np.testing.assert_array_equal(median.get_ydata(), np.sort(near, axis=0)[2])
+
+    # the rate metric: a 14 % decline is drawn on a linear axis from 0, a decay over two decades
+    # on a log axis
+    rate = dict(reference.summary, metric="rate")
+    decline = 30.0 * np.linspace(1.0, 0.86, 3)[None, :] * np.linspace(0.8, 1.2, 6)[:, None]
+    ax = check(
+        sweep.sweep_figures(dict(members, envelope_max_rate_deg_s=decline), rate)["envelopes.png"],
+        "threshold 1 deg/s (settled below)",
+    )
+    assert ax.get_yscale() == "linear" and ax.get_ylim()[0] == 0
+    decay = 30.0 * np.array([1.0, 0.1, 0.01])[None, :] * np.ones((6, 1))
+    ax = check(
+        sweep.sweep_figures(dict(members, envelope_max_rate_deg_s=decay), rate)["envelopes.png"],
+        "threshold 1 deg/s (settled below)",
+    )
+    assert ax.get_yscale() == "log"
