@@ -1,5 +1,5 @@
-"""Damping calibration (issue #5, item 4): fit chosen spacecraft parameters so that the simulated
-libration envelope or body-rate decay matches an observed one.
+"""Damping calibration: fit chosen spacecraft parameters so that the simulated libration envelope
+or body-rate decay matches an observed one.
 
 The model. A run of :mod:`hystjax.simulator` from the preset's (or the user's) initial state is
 cut into equal **intervals** of ``interval_s`` seconds starting at t = 0; the observable of
@@ -57,20 +57,32 @@ time units s, min, h, d; rates deg/s or rad/s; ``off_vertical_max`` in deg or ra
 ``sigma`` column (the observable's unit); empty cells are unobserved. Bad files raise
 :class:`ObservationFileError` with one line naming the file, row and field.
 
-``python -m fitting.calibrate --quetzal1 [--small] [--out DIR]`` runs the worked case against
-the Quetzal-1 flight result (see :func:`quetzal1_case`).
+:func:`simulated_envelope` is the envelope of every interval for given parameter values (to make
+synthetic observations or draw a fit). The compiled programs of both are kept (the last few), so
+a calibration repeated with the same set-up and data, or an envelope with other values, does not
+compile again.
+
+The worked case, Quetzal-1 (:func:`quetzal1_case`), is assembled from pieces a notebook can show
+and change one by one: :func:`quetzal1_preset` (the spacecraft and its release),
+:func:`quetzal1_settings` (dt, sampling, intervals, the parameters to fit with their bounds, the
+optimiser) and :func:`quetzal1_observations` (the flight table, or the known-answer check's).
+``python -m fitting.calibrate --quetzal1 [--small] [--out DIR]`` runs it against the flight
+result, or with ``--small`` the known-answer check of the machinery.
 """
 
 from __future__ import annotations
 
+import collections
 import csv
 import dataclasses
+import hashlib
 import io
 import json
 import math
 import os
 import sys
 import time
+import types
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -100,7 +112,11 @@ __all__ = [
     "parameter",
     "predict",
     "quetzal1_case",
+    "quetzal1_observations",
+    "quetzal1_preset",
+    "quetzal1_settings",
     "read_observations",
+    "simulated_envelope",
     "write_observations",
 ]
 
@@ -503,6 +519,39 @@ def predict(values: Mapping[str, jax.Array], base: SimParams, initial: Mapping, 
     return env.reshape(env.shape[0], -1)[jnp.asarray(segments)]
 
 
+def simulated_envelope(values: Mapping[str, float], base: SimParams, config: SimConfig,
+                       initial: Mapping, quantity: str, interval_s: float, intervals: int, *,
+                       sample_s: float = 5.0) -> np.ndarray:
+    """The simulated envelope of every interval 0 .. ``intervals`` - 1 with the parameter
+    ``values`` (physical units, :data:`PARAMETERS`) applied to ``base``: (intervals, 3) deg/s
+    for ``quantity="rates"``, (intervals, 1) deg for ``"off_vertical"``.
+
+    Args:
+        values: parameter values, e.g. ``{"rod_moment_scale": 0.7}`` (may be empty).
+        base: the simulation parameters.
+        config: simulator settings (``dt`` in s; ``steps_per_save`` is replaced as in
+            :func:`make_setup`).
+        initial: keyword arguments of :func:`hystjax.simulator.initial_state` (rad, rad/s).
+        quantity: ``"rates"`` or ``"off_vertical"``.
+        interval_s: interval length, s (a whole number of steps of ``config.dt``).
+        intervals: how many intervals to simulate from t = 0.
+        sample_s: sampling interval of the envelope, s.
+
+    The compiled program is kept: another call with the same layout, ``base``, ``initial`` and
+    parameter names, whatever the values, runs it again without compiling.
+    """
+    q = 3 if quantity == "rates" else 1
+    count = int(intervals)
+    layout = Observations(quantity, float(interval_s), np.arange(count), np.ones((count, q)))
+    setup = make_setup(config, layout, sample_s=sample_s)
+    initial = dict(initial)
+    values = {k: float(v) for k, v in values.items()}
+    key = ("envelope", setup, tuple(values), _fingerprint(base, initial))
+    program = _cached_program(key, lambda: jax.jit(
+        lambda v: predict(v, base, initial, setup, layout.segment)))
+    return np.asarray(program(values))
+
+
 # ----------------------------------------------------------------------------------------------
 # the fit
 
@@ -675,6 +724,67 @@ class _HostObjective:
         self.fn = fn
 
 
+# Compiled programs, kept for reuse: a calibration or envelope repeated with the same layout and
+# the same data (a notebook cell run again) runs the programs compiled the first time. The data
+# are compiled in as constants, so a repeated call gives the same numbers bit for bit.
+_PROGRAMS: collections.OrderedDict = collections.OrderedDict()
+_PROGRAMS_KEPT = 8
+
+
+def _fingerprint(*trees) -> str:
+    """A digest of pytrees' structure and leaves (types, shapes, dtypes and bytes)."""
+    leaves, treedef = jax.tree_util.tree_flatten(trees)
+    h = hashlib.sha256(str(treedef).encode())
+    for leaf in leaves:
+        a = np.asarray(leaf)
+        h.update(f"{type(leaf).__name__}:{a.dtype}:{a.shape}:".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _cached_program(key, build):
+    """The program stored under ``key``, made by ``build()`` the first time (the last
+    :data:`_PROGRAMS_KEPT` are kept)."""
+    if key in _PROGRAMS:
+        _PROGRAMS.move_to_end(key)
+    else:
+        _PROGRAMS[key] = build()
+        while len(_PROGRAMS) > _PROGRAMS_KEPT:
+            _PROGRAMS.popitem(last=False)
+    return _PROGRAMS[key]
+
+
+def _calibration_programs(parameters, setup, derivative, secant_step, base, initial, segments, obs_j,
+                          w_j, m):
+    """The jitted functions of one calibration, of the free coordinates u: weighted residuals
+    (m_all,) with d r / d u (m_all, n) (secant or forward mode), the cost 0.5 sum(r^2) / m, and
+    the cost with its reverse-mode gradient."""
+    n = len(parameters)
+
+    def values_of(u):
+        return {p.name: p.to_value(u[i]) for i, p in enumerate(parameters)}
+
+    def weighted_residuals(u):
+        pred = predict(values_of(u), base, initial, setup, segments)
+        return ((pred - obs_j) * w_j).ravel()
+
+    def cost_of(r):
+        return 0.5 * jnp.sum(r**2) / m
+
+    def residuals_and_jacobian(u):
+        if derivative == "secant":
+            pts = jnp.concatenate([u[None], u + jnp.eye(n) * secant_step, u - jnp.eye(n) * secant_step])
+            r = jax.vmap(weighted_residuals)(pts)
+            return r[0], (r[1:n + 1] - r[n + 1:]).T / (2 * secant_step)
+        return longrun.value_and_jacfwd(weighted_residuals, u)
+
+    return types.SimpleNamespace(
+        residuals_and_jacobian=jax.jit(residuals_and_jacobian),
+        cost=jax.jit(lambda u: cost_of(weighted_residuals(u))),
+        value_and_grad=jax.jit(jax.value_and_grad(lambda u: cost_of(weighted_residuals(u)))),
+    )
+
+
 def calibrate(
     base: SimParams,
     config: SimConfig,
@@ -757,37 +867,22 @@ def calibrate(
     segments = observations.segment
     initial = dict(initial)
 
-    def values_of(u):
-        return {p.name: p.to_value(u[i]) for i, p in enumerate(parameters)}
-
-    def weighted_residuals(u):
-        pred = predict(values_of(u), base, initial, setup, segments)
-        return ((pred - obs_j) * w_j).ravel()
-
-    def cost_of(r):
-        return 0.5 * jnp.sum(r**2) / m
-
-    def residuals_and_jacobian(u):  # weighted residuals (m_all,) and d r / d u (m_all, n)
-        if derivative == "secant":
-            pts = jnp.concatenate([u[None], u + jnp.eye(n) * secant_step, u - jnp.eye(n) * secant_step])
-            r = jax.vmap(weighted_residuals)(pts)
-            return r[0], (r[1:n + 1] - r[n + 1:]).T / (2 * secant_step)
-        return longrun.value_and_jacfwd(weighted_residuals, u)
-
-    rj_compiled = jax.jit(residuals_and_jacobian)
+    key = ("calibrate", parameters, setup, derivative, float(secant_step), m,
+           _fingerprint(base, initial, segments, obs_j, w_j))
+    programs = _cached_program(key, lambda: _calibration_programs(
+        parameters, setup, derivative, float(secant_step), base, initial, segments, obs_j, w_j, m))
     rj_memo: dict = {}
 
     def rj(u):
         key = np.asarray(u, np.float64).tobytes()
         if key not in rj_memo:
             rj_memo.clear()  # keep the last one: the optimum is usually the last evaluated
-            rj_memo[key] = tuple(np.asarray(a) for a in rj_compiled(jnp.asarray(u)))
+            rj_memo[key] = tuple(np.asarray(a)
+                                 for a in programs.residuals_and_jacobian(jnp.asarray(u)))
         return rj_memo[key]
     if derivative == "reverse":
-        vg_rev = jax.jit(jax.value_and_grad(lambda u: cost_of(weighted_residuals(u))))
-
         def vg(u):
-            v, g = vg_rev(jnp.asarray(u))
+            v, g = programs.value_and_grad(jnp.asarray(u))
             return float(v), np.asarray(g)
     else:
         def vg(u):
@@ -811,10 +906,9 @@ def calibrate(
     notes = []
     scanned = []
     if scan:
-        cost_compiled = jax.jit(lambda u: cost_of(weighted_residuals(u)))
         points = u0[None, :] + scan_span * _scan_offsets(scan, n)
         for i, point in enumerate(points):
-            c = float(cost_compiled(jnp.asarray(point)))
+            c = float(programs.cost(jnp.asarray(point)))
             scanned.append((phys(point), c))
             log("scan", i, point, c)
         finite = [i for i, (_, c) in enumerate(scanned) if math.isfinite(c)]
@@ -941,90 +1035,153 @@ def calibrate(
 # ----------------------------------------------------------------------------------------------
 # the worked case: Quetzal-1
 
-#: The known answer of ``quetzal1_case(small=True)``.
+#: The known answer of the known-answer check (``quetzal1_case(small=True)``).
 SMALL_TRUE_SCALE = 2.2
 
 #: Alvarez et al. (J. Small Satellites 12(2), 2023): Quetzal-1's body rates fell from about
 #: +/-25 deg/s to +/-3.5 deg/s per axis within one week of deployment.
 QUETZAL1_FLIGHT = {"initial_deg_s": 25.0, "final_deg_s": 3.5, "days": 7.0}
 
+#: The worked case's release (assumed): body rates relative to the orbital frame, deg/s,
+#: (25/sqrt 2, -25/sqrt 2, 25). The transverse rate of 25 deg/s turns between X and Y while Z
+#: keeps 25 deg/s, so that each body axis starts with the +/-25 deg/s envelope the paper reports.
+QUETZAL1_RELEASE_DEG_S = (QUETZAL1_FLIGHT["initial_deg_s"] / math.sqrt(2.0),
+                          -QUETZAL1_FLIGHT["initial_deg_s"] / math.sqrt(2.0),
+                          QUETZAL1_FLIGHT["initial_deg_s"])
+
+
+def quetzal1_preset() -> dict:
+    """The ``quetzal1`` preset (an editable copy, see :func:`hystjax.presets.get`) with its
+    ``initial`` rates set to :data:`QUETZAL1_RELEASE_DEG_S` (deg/s, orbital frame), as the worked
+    case runs it."""
+    from hystjax import presets
+
+    preset = presets.get("quetzal1")
+    preset["initial"]["rates_orbital_deg_s"] = list(QUETZAL1_RELEASE_DEG_S)
+    return preset
+
+
+def quetzal1_settings(*, small: bool = False) -> dict:
+    """The worked case's sizes and fit settings (a fresh dict, safe to edit).
+
+    Keys:
+        dt_s: RK4 step, s (flight 0.5, known-answer check 1).
+        sample_s: sampling interval of the envelope, s (5).
+        fit: ``{name: keyword arguments of parameter()}``, the parameters to fit with their
+            bounds in the units of :data:`PARAMETERS`: ``rod_moment_scale`` bounded below by 0.
+        calibrate: the optimiser's keyword arguments of :func:`calibrate` (secant derivatives,
+            ``secant_step`` in the free coordinate, the log of the scale).
+
+    The known-answer check (``small``) also has ``interval_s`` and ``intervals``: the layout it
+    simulates, 6 intervals of 1 h (s), and ``truth``: the known answer,
+    ``{"rod_moment_scale": SMALL_TRUE_SCALE}``. The flight case's intervals are those of its
+    observation table (:func:`quetzal1_observations`).
+    """
+    fit = {"rod_moment_scale": {"lower": 0.0}}
+    if small:
+        return {"dt_s": 1.0, "sample_s": 5.0, "fit": fit,
+                "calibrate": {"adam_steps": 3, "learning_rate": 0.2, "lbfgs_steps": 5,
+                              "derivative": "secant", "secant_step": 0.05, "tol": 1e-6},
+                "interval_s": 3600.0, "intervals": 6, "truth": {"rod_moment_scale": SMALL_TRUE_SCALE}}
+    return {"dt_s": 0.5, "sample_s": 5.0, "fit": fit,
+            "calibrate": {"adam_steps": 4, "learning_rate": 0.2, "lbfgs_steps": 6,
+                          "derivative": "secant", "secant_step": 0.1, "tol": 1e-6}}
+
+
+def quetzal1_observations(*, small: bool = False, final_deg_s=None) -> Observations:
+    """The worked case's observed per-axis body-rate envelope (max |omega| per interval, deg/s):
+    the first and the last interval of the run.
+
+    Flight (``small`` False), Alvarez et al. 2023 (:data:`QUETZAL1_FLIGHT`), in 12-h intervals:
+    0-12 h after release 25 deg/s on X, Y and Z (sigma 2 deg/s); the last 12 h of the week
+    3.5 deg/s on X and Y (sigma 0.5 deg/s, for the paper's "about") and Z unobserved (NaN): by
+    then Z, the magnet's axis, carries the spin about the magnet that the X and Y rods cannot
+    damp. Five values are fitted.
+
+    Known-answer check (``small`` True), not flight data, in the 1-h intervals of
+    ``quetzal1_settings(small=True)``: 0-1 h 25 deg/s on each axis (sigma 2 deg/s), and the
+    last hour ``final_deg_s`` ((3,) deg/s, sigma 0.3 deg/s), which the caller takes from the
+    model's own envelope at the known answer. Six values are fitted.
+    """
+    r = QUETZAL1_FLIGHT["initial_deg_s"]
+    if small:
+        if final_deg_s is None:
+            raise ValueError("the known-answer check needs final_deg_s: the model's own envelope of "
+                             "the last interval at the known answer")
+        s = quetzal1_settings(small=True)
+        interval, count = s["interval_s"], s["intervals"]
+        final, final_sigma = [float(v) for v in np.ravel(final_deg_s)], 0.3
+        source = (f"known-answer check, not flight data: {r:g} deg/s at the start and the model's "
+                  f"own envelope after {interval * count / 3600.0:g} h at rod_moment_scale "
+                  f"{SMALL_TRUE_SCALE:g}")
+    else:
+        interval, count = 12 * 3600.0, round(QUETZAL1_FLIGHT["days"] * 2)
+        final, final_sigma = [QUETZAL1_FLIGHT["final_deg_s"]] * 2 + [math.nan], 0.5
+        source = (f"Quetzal-1 per-axis body-rate envelope: about {r:g} deg/s after deployment, about "
+                  f"{QUETZAL1_FLIGHT['final_deg_s']:g} deg/s one week later (Alvarez et al., J. Small "
+                  "Satellites 12(2), 2023); sigma assumed")
+    return Observations("rates", interval, np.array([0, count - 1]), np.array([[r] * 3, final]),
+                        np.array([[2.0], [final_sigma]]), source)
+
 
 def quetzal1_case(*, small: bool = False, curves: ReferenceCurves | None = None,
                   derivative: str = "secant", out: str | os.PathLike | None = None,
                   verbose: bool = True) -> dict:
-    """Calibrate Quetzal-1's effective rod moment scale against the flight result.
+    """Calibrate Quetzal-1's effective rod moment scale against the flight result, or (``small``)
+    run the known-answer check of the same set-up.
 
-    Set-up: the ``quetzal1`` preset (its curve table unless ``curves`` is given), released
-    tumbling with (25/sqrt 2, -25/sqrt 2, 25) deg/s relative to the orbital frame, so each body
-    axis starts with a +/-25 deg/s envelope. Observations: the per-axis envelope (max |omega|)
-    over the first 12 h (25 deg/s on each axis, sigma 2 deg/s) and over the last 12 h of the
-    week (3.5 deg/s on X and Y, sigma 0.5 deg/s for the paper's "about"; Z, the magnet's axis,
-    which the X and Y rods cannot damp, is left out of the fit and reported). One parameter:
-    ``rod_moment_scale``, which stands for everything that scales the rods' torque (volume,
-    pole factor, the flux level of the loop the rods run); derivatives by secant (a tumbling
-    week: see the module docstring). dt = 0.5 s, envelope sampled every 5 s: a week is 1.2 M
-    steps per run, three runs (vmapped) per derivative.
-
-    ``small``: a 6 h horizon in 1 h intervals at dt 1 s whose end target is the model's own envelope
-    at ``rod_moment_scale`` = :data:`SMALL_TRUE_SCALE` (a known answer, for tests and the
-    notebook).
+    Built from :func:`quetzal1_preset` (the ``quetzal1`` preset, its curve table unless
+    ``curves`` is given, released with :data:`QUETZAL1_RELEASE_DEG_S`),
+    :func:`quetzal1_settings` and :func:`quetzal1_observations`, as
+    ``notebooks/calibration.ipynb`` is. One parameter, ``rod_moment_scale``, stands for
+    everything that scales the rods' torque (volume, pole factor, the flux level of the loop the
+    rods run); derivatives by secant (a tumbling week: see the module docstring) unless
+    ``derivative`` says otherwise. Flight: a week at dt 0.5 s in 12-h intervals, 1.2 M steps per
+    run, three runs (vmapped) per derivative. ``small``: 6 h in 1-h intervals at dt 1 s whose last
+    target is the model's own envelope at ``rod_moment_scale`` = :data:`SMALL_TRUE_SCALE` (a
+    check of the machinery with a known answer, not evidence about Quetzal-1).
 
     Returns a dict with the fitted scale, its 1-sigma, the implied effective rod volume, the
-    envelopes, and the result's report; with ``out``, writes ``quetzal1-calibration.json`` and
+    envelopes (deg/s), and the result's report; with ``out``, writes
+    ``quetzal1-calibration.json``, ``quetzal1-calibration-log.json`` and
     ``quetzal1-observations.csv`` there (atomically).
     """
     from hystjax import presets
 
-    preset = presets.get("quetzal1")
-    params, config, _, _ = presets.build(preset, curves=curves)
-    r = QUETZAL1_FLIGHT["initial_deg_s"]
-    deg = math.pi / 180.0
-    initial = {"roll": 0.0, "pitch": 0.0, "yaw": 0.0,
-               "rates_orbital": jnp.array([r / math.sqrt(2.0), -r / math.sqrt(2.0), r]) * deg}
-    config = dataclasses.replace(config, dt=1.0 if small else 0.5)
-    if small:  # 6 h in 1 h intervals at dt 1 s; the target is the model's own envelope at SMALL_TRUE_SCALE
-        interval, count, final_sig = 3600.0, 6, 0.3
-    else:
-        interval, count = 12 * 3600.0, round(QUETZAL1_FLIGHT["days"] * 2)
-    every = Observations("rates", interval, np.arange(count), np.ones((count, 3)))
-    setup_all = make_setup(config, every, sample_s=5.0)
-    envelope_of = jax.jit(lambda s: predict({"rod_moment_scale": s}, params, initial, setup_all,
-                                            every.segment))
+    preset = quetzal1_preset()
+    params, config, initial, _ = presets.build(preset, curves=curves)
+    settings = quetzal1_settings(small=small)
+    config = dataclasses.replace(config, dt=settings["dt_s"])
+
+    def envelope_of(values, interval_s, intervals):
+        return simulated_envelope(values, params, config, initial, "rates", interval_s, intervals,
+                                  sample_s=settings["sample_s"])
+
     if small:
-        final = np.asarray(envelope_of(SMALL_TRUE_SCALE))[-1]
+        target = envelope_of(settings["truth"], settings["interval_s"], settings["intervals"])
+        obs = quetzal1_observations(small=True, final_deg_s=target[-1])
     else:
-        # the rods lie along X and Y: by the end of the week the Z rate is the spin about the
-        # magnet's axis, which they cannot damp; it is not fitted (reported as a check)
-        final, final_sig = np.array([QUETZAL1_FLIGHT["final_deg_s"]] * 2 + [np.nan]), 0.5
-    values = np.array([[r, r, r], list(final)])
-    sig = np.array([[2.0], [final_sig]])
-    obs = Observations("rates", interval, np.array([0, count - 1]), values, sig,
-                       "Quetzal-1 flight (Alvarez 2023)" if not small else "Quetzal-1 small check")
-    spec = parameter(params, "rod_moment_scale", lower=0.0)
+        obs = quetzal1_observations()
+    specs = [parameter(params, name, **kw) for name, kw in settings["fit"].items()]
     log_path = None if out is None else Path(out) / "quetzal1-calibration-log.json"
     if out is not None:
         Path(out).mkdir(parents=True, exist_ok=True)
-        comment = ("Quetzal-1 per-axis body-rate envelope: about 25 deg/s after deployment, "
-                   "about 3.5 deg/s one week later (Alvarez et al., J. Small Satellites 12(2), 2023)")
-        if small:
-            comment = (f"known-answer check, not flight data: 25 deg/s at the start and the model's own "
-                       f"envelope after 6 h at rod_moment_scale {SMALL_TRUE_SCALE:g}")
-        write_observations(Path(out) / "quetzal1-observations.csv", obs, comment=comment)
+        write_observations(Path(out) / "quetzal1-observations.csv", obs, comment=obs.source)
 
     def show(stage, step, cost, vals):
         if verbose:
             print(f"  {stage} {step:3d}: cost {cost:.6g}  rod_moment_scale {vals['rod_moment_scale']:.5g}",
                   file=sys.stderr, flush=True)
 
-    result = calibrate(params, config, initial, obs, [spec], adam_steps=3 if small else 4,
-                       learning_rate=0.2, lbfgs_steps=5 if small else 6, derivative=derivative,
-                       secant_step=0.05 if small else 0.1, sample_s=5.0, tol=1e-6, log_path=log_path,
-                       progress=show)
+    options = {**settings["calibrate"], "derivative": derivative}
+    result = calibrate(params, config, initial, obs, specs, sample_s=settings["sample_s"],
+                       log_path=log_path, progress=show, **options)
     scale, s_sig = result.values["rod_moment_scale"], result.sigma["rod_moment_scale"]
     rod = preset["spacecraft"]["rods"][0]
     length = rod["length_in"] * presets.INCH
     diameter = rod["diameter_in"] * presets.INCH
     volume = math.pi / 4 * diameter**2 * length
+    interval, count = obs.interval_s, obs.num_segments
     summary = {
         "small": small,
         "curves": preset["spacecraft"]["curves"] if curves is None else "given",
@@ -1036,9 +1193,9 @@ def quetzal1_case(*, small: bool = False, curves: ReferenceCurves | None = None,
         "datasheet_rod_volume_mm3": volume * 1e9,
         "effective_rod_volume_mm3": volume * 1e9 * scale,
         "equivalent_diameter_mm": diameter * 1e3 * math.sqrt(scale),
-        "observed_deg_s": values.tolist(),
-        "interval_end_h": ((every.segment + 1) * interval / 3600.0).tolist(),
-        "envelope_deg_s": np.asarray(envelope_of(scale)).tolist(),
+        "observed_deg_s": obs.values.tolist(),
+        "interval_end_h": ((np.arange(count) + 1) * interval / 3600.0).tolist(),
+        "envelope_deg_s": envelope_of(result.values, interval, count).tolist(),
         "predicted_deg_s": result.predicted.tolist(),
         "report": result.report(),
         "result": result.to_dict(),
@@ -1068,7 +1225,9 @@ def _main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fitting.calibrate", description="Damping calibration "
                                      "worked case: Quetzal-1's rate decay (Alvarez et al. 2023).")
     parser.add_argument("--quetzal1", action="store_true", help="run the Quetzal-1 worked case")
-    parser.add_argument("--small", action="store_true", help="a 6 h check with a known answer instead of the week (quick)")
+    parser.add_argument("--small", action="store_true",
+                        help="instead of the week, a 6 h check of the machinery whose target is the "
+                        "model's own output at a known answer (quick; not flight data)")
     parser.add_argument("--datasheet-table", action="store_true",
                         help="use fitting.datasheet.rod_table for HyMu-80 95 x 1 mm (tip 0.6 Oe) "
                         "instead of the preset's table")

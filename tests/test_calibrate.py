@@ -86,6 +86,41 @@ def test_scan_escapes_the_local_minimum_a_plain_fit_stops_in():
     assert res.to_dict()["scan"][3]["cost"] == pytest.approx(res.scan[3][1])
 
 
+def test_repeated_calibration_reuses_its_programs_and_new_data_do_not():
+    """A calibration repeated with the same set-up and data (a notebook cell run again) runs the
+    programs compiled the first time and gives the same numbers bit for bit; other observed
+    values get programs of their own, not the stale ones. simulated_envelope is predict's
+    envelope of every interval, one compiled program for any values."""
+    params, config, initial, interval = _nwl_problem()
+    probe = cal.Observations("off_vertical", interval, np.arange(2), np.ones((2, 1)))
+    setup = cal.make_setup(config, probe, sample_s=60.0)
+    direct = jax.jit(lambda v: cal.predict(v, params, initial, setup, probe.segment))
+    env = cal.simulated_envelope({"rod_moment_scale": 0.7}, params, config, initial, "off_vertical",
+                                 interval, 2, sample_s=60.0)
+    np.testing.assert_array_equal(env, np.asarray(direct({"rod_moment_scale": 0.7})))
+    other = cal.simulated_envelope({"rod_moment_scale": 1.3}, params, config, initial, "off_vertical",
+                                   interval, 2, sample_s=60.0)
+    np.testing.assert_array_equal(other, np.asarray(direct({"rod_moment_scale": 1.3})))
+    envelopes = [v for k, v in cal._PROGRAMS.items() if k[0] == "envelope" and k[1] == setup]
+    assert len(envelopes) == 1 and envelopes[0]._cache_size() == 1
+
+    obs = cal.Observations("off_vertical", interval, probe.segment, env, 0.2, "synthetic")
+    spec = [cal.parameter(params, "rod_moment_scale")]
+    kw = {"adam_steps": 2, "learning_rate": 0.1, "lbfgs_steps": 0, "derivative": "secant",
+          "sample_s": 60.0}
+    first = cal.calibrate(params, config, initial, obs, spec, **kw)
+    kept = dict(cal._PROGRAMS)
+    again = cal.calibrate(params, config, initial, obs, spec, **kw)
+    assert dict(cal._PROGRAMS) == kept  # nothing new was built
+    (programs,) = [v for k, v in kept.items() if k[0] == "calibrate" and k[2] == setup]
+    assert programs.residuals_and_jacobian._cache_size() == 1  # compiled once, run by both
+    assert again.values == first.values and np.array_equal(again.cost, first.cost)
+    shifted = dataclasses.replace(obs, values=obs.values + 1.0)
+    moved = cal.calibrate(params, config, initial, shifted, spec, **kw)
+    assert moved.cost[0] != first.cost[0]
+    assert np.array_equal(moved.observed, shifted.values)
+
+
 def test_scan_offsets_cover_the_box():
     one = cal._scan_offsets(5, 1)
     np.testing.assert_allclose(one[:, 0], [-1.0, -0.5, 0.0, 0.5, 1.0])
@@ -135,6 +170,31 @@ def test_bounds_by_reparametrisation(lower, upper, initial):
         cal.Parameter("rod_moment_scale", 3.0, 0.0, 2.0)
     with pytest.raises(ValueError, match="unknown parameter"):
         cal.Parameter("rod_volume", 1.0)
+
+
+def test_quetzal1_pieces_are_the_papers_case():
+    """The worked case's table is Alvarez et al. 2023 (about 25 deg/s per axis after deployment,
+    3.5 deg/s a week later) in 12-h intervals, Z left out at the end; its release gives every
+    axis a 25 deg/s envelope; its preset is quetzal1 apart from the release."""
+    obs = cal.quetzal1_observations()
+    assert obs.quantity == "rates" and obs.interval_s == 12 * 3600.0
+    t0, t1 = obs.times_s()
+    assert t0.tolist() == [0.0, 156 * 3600.0] and t1[-1] == 7 * 86400.0
+    np.testing.assert_array_equal(obs.values, [[25.0, 25.0, 25.0], [3.5, 3.5, np.nan]])
+    assert np.isfinite(obs.values).sum() == 5 and obs.sigma[:, 0].tolist() == [2.0, 0.5]
+    x, y, z = cal.QUETZAL1_RELEASE_DEG_S
+    assert math.hypot(x, y) == pytest.approx(25.0) and z == 25.0 and x == -y
+    preset = cal.quetzal1_preset()
+    assert preset["initial"]["rates_orbital_deg_s"] == list(cal.QUETZAL1_RELEASE_DEG_S)
+    assert dict(preset, initial=presets.get("quetzal1")["initial"]) == presets.get("quetzal1")
+    check = cal.quetzal1_settings(small=True)
+    assert check["truth"] == {"rod_moment_scale": 2.2}
+    assert check["interval_s"] * check["intervals"] == 6 * 3600.0
+    small = cal.quetzal1_observations(small=True, final_deg_s=[24.0, 24.5, 23.0])
+    np.testing.assert_array_equal(small.values, [[25.0, 25.0, 25.0], [24.0, 24.5, 23.0]])
+    assert small.segment.tolist() == [0, 5] and small.interval_s == 3600.0
+    with pytest.raises(ValueError, match="final_deg_s"):
+        cal.quetzal1_observations(small=True)
 
 
 GOOD = """# a comment
