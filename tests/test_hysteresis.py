@@ -448,3 +448,18 @@ def test_stretched_table_eq_6_traces_the_scaled_loop(curves):
     np.testing.assert_allclose(out.b[1], flux * out.b[0], atol=1e-9 * B_TIP)
     np.testing.assert_array_equal(out.depth[1], out.depth[0])
     assert int(out.final.beyond_tip_count[0]) > 0
+
+
+def test_zero_initial_increment_is_descending(curves):
+    """Eqs. 31-32 overlap at 0: a zero artificial increment starts the rod on the descending
+    branch, and its stored previous increment is negative, so a first step down is no reversal
+    (depth stays 2) while a first step up is one (a new curve is pushed)."""
+    h0 = 0.1
+    state = hystjax.init_rod(curves, h0, 0.0)
+    assert int(state.direction) == -1 and float(state.dh_prev) < 0.0
+    b_down = -float(np.polynomial.polynomial.polyval(H_TIP - h0, np.asarray(curves.coefficients)[0]))
+    assert float(state.b) == pytest.approx(b_down, abs=1e-9 * B_TIP)  # B_down(H) = -B_1(H_tip - H)
+    down = hystjax.update_rod(curves, state, h0 - 0.01)
+    up = hystjax.update_rod(curves, state, h0 + 0.01)
+    assert int(down.depth) == 2 and int(down.direction) == -1
+    assert int(up.depth) == 3 and int(up.direction) == 1

@@ -106,7 +106,7 @@ def test_flux_density_and_depth_stay_in_bounds(fields, capacity):
 
 @SETTINGS
 @given(fields=st.lists(st.floats(-1.1, 1.1), min_size=2, max_size=N),
-       capacity=st.sampled_from([4, 6, 128]), increment=st.sampled_from([None, 1.0, -1.0]))
+       capacity=st.sampled_from([4, 6, 128]), increment=st.sampled_from([None, 1.0, -1.0, 0.0]))
 def test_equals_the_literal_transcription_of_the_report(fields, capacity, increment):
     """The vectorised tracer against tests/reference_hystor.py, a plain-Python transcription of
     the report's flowchart, on random histories (with plateaus, overflows, and fields beyond the
