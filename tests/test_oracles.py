@@ -183,3 +183,53 @@ def test_parabolic_slide_of_eq_75_at_the_middle_of_a_branch():
     at = lambda h: float(hysteresis.curve_flux_density(CURVES, h_begin, b_begin, h_end, b_end, 1.0, h))  # noqa: E731
     assert at(h_begin) == pytest.approx(b_begin, abs=1e-9 * b_tip)
     assert at(h_end) == pytest.approx(b_end, abs=1e-9 * b_tip)
+
+
+# --------------------------------------------------------------------------------------------
+# the whole dynamics against an independent integrator
+
+
+def test_quetzal1_tumble_matches_an_independent_integrator():
+    """quetzal1 with its rods' moment set to zero (magnet, gravity gradient, full inertia): 200 s of
+    its 25 deg/s tumble by the simulator's RK4 against scipy's DOP853 at rtol 1e-11 on Euler's
+    equations and the quaternion kinematics written out here, in the same field (the environment
+    is checked against ppigrf above). Measured: the body rates differ by 4.0e-5 rad/s at dt 0.5 s
+    (RK4's error at 0.2 rad per step), 1.8e-6 at 0.25 s and 9.1e-8 at 0.125 s, fourth order. A
+    torque off by 1 % or a sign error in the kinematics would not converge to the reference."""
+    from scipy.integrate import solve_ivp
+
+    params, config, initial, _ = presets.build(presets.get("quetzal1"))
+    sc = dataclasses.replace(params.spacecraft, rod_moment_per_gauss=jnp.zeros(2))
+    params = dataclasses.replace(params, spacecraft=sc)
+    env_at = jax.jit(lambda t: simulator.environment(params, config, t))
+    inertia = np.asarray(sc.inertia)
+    m = np.asarray(sc.residual_moment)
+    mu = orbit.MU_EARTH
+
+    def rhs(t, y):
+        q, w = y[:4] / np.linalg.norm(y[:4]), y[4:]
+        env = env_at(t)
+        c_bi = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix().T
+        b = c_bi @ np.asarray(env.b_eci)
+        r = np.asarray(env.r_eci)
+        rn = np.linalg.norm(r)
+        rhat = c_bi @ (r / rn)
+        torque = np.cross(m, b) + 3 * mu / rn**3 * np.cross(rhat, inertia @ rhat)
+        w_dot = np.linalg.solve(inertia, torque - np.cross(w, inertia @ w))
+        w0, (w1, w2, w3) = 0.0, w
+        omega = np.array([[w0, -w1, -w2, -w3], [w1, w0, w3, -w2], [w2, -w3, w0, w1], [w3, w2, -w1, w0]])
+        return np.concatenate([0.5 * omega @ q, w_dot])  # q_dot = q (x) (0, w) / 2
+
+    errors = []
+    for dt in (0.25, 0.125):
+        cfg = dataclasses.replace(config, dt=dt, steps_per_save=int(round(20.0 / dt)))
+        state = simulator.initial_state(params, cfg, **initial)
+        final, _ = jax.jit(simulator.simulate, static_argnums=(1, 3))(params, cfg, state, 10)
+        if not errors:
+            y0 = np.concatenate([np.asarray(state.q), np.asarray(state.omega)])
+            sol = solve_ivp(rhs, (0.0, 200.0), y0, method="DOP853", rtol=1e-11, atol=1e-14)
+            w_ref = sol.y[4:, -1]
+        errors.append(np.abs(np.asarray(final.omega) - w_ref).max())
+    print(f"RK4 against DOP853 after 200 s: {errors[0]:.2e}, {errors[1]:.2e} rad/s")
+    assert errors[1] < 1e-6 * np.linalg.norm(w_ref)
+    assert errors[0] / errors[1] > 10.0  # fourth order: 16
