@@ -221,8 +221,8 @@ def test_quetzal1_tumble_matches_an_independent_integrator():
         return np.concatenate([0.5 * omega @ q, w_dot])  # q_dot = q (x) (0, w) / 2
 
     errors = []
-    for dt in (0.25, 0.125):
-        cfg = dataclasses.replace(config, dt=dt, steps_per_save=int(round(20.0 / dt)))
+    for step in (0.25, 0.125):
+        cfg = dataclasses.replace(config, dt=step, steps_per_save=int(round(20.0 / step)))
         state = simulator.initial_state(params, cfg, **initial)
         final, _ = jax.jit(simulator.simulate, static_argnums=(1, 3))(params, cfg, state, 10)
         if not errors:
