@@ -90,6 +90,10 @@ def test_loop_tips_match_table_4_1(h_i, b_kg):
 
 
 def test_refit_reproduces_the_shipped_parameters():
+    """A regression check: DEFAULT_PARAMS are an earlier run of this fit, kept so the shipped
+    data set does not drift. The independent check is the fit's own target, the report's
+    Table 4-1 (the tips within 1.05 % of its B; test_loop_tips_match_table_4_1 and the residuals
+    here)."""
     params, res = surrogate.fit_tips()
     assert np.max(np.abs(res)) <= 0.0105
     d = surrogate.DEFAULT_PARAMS
