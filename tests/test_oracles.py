@@ -103,6 +103,31 @@ def test_node_rate_of_a_sun_synchronous_orbit():
     assert math.degrees(math.atan2(y, x)) == pytest.approx(rate_deg_day * t / 86400.0, abs=1e-9)
 
 
+def test_an_eccentric_orbit_starts_at_its_true_anomaly():
+    """An ellipse with a = 7500 km, e = 0.1, released at true anomaly 60 deg: at t = 0 the
+    satellite is 60 deg past perigee in the orbit plane at r = p / (1 + e cos nu) (the conic
+    equation), moving with the vis-viva speed sqrt(mu (2/r - 1/a)). from_elements and
+    from_apsides describe the same ellipse; an eccentricity outside [0, 1) is refused."""
+    a, e, nu = 7.5e6, 0.1, 60.0
+    o = orbit.Orbit.from_elements(a, e, 30.0, raan_deg=0.0, arg_perigee_deg=0.0, true_anomaly_deg=nu,
+                                  raan_rate_rad_s=0.0)
+    same = orbit.Orbit.from_apsides(a * (1 + e), a * (1 - e), 30.0, true_anomaly_deg=nu,
+                                    raan_rate_rad_s=0.0)
+    assert float(o.semi_major_axis) == pytest.approx(a) and float(o.eccentricity) == pytest.approx(e)
+    assert float(o.mean_anomaly) == pytest.approx(float(same.mean_anomaly), abs=1e-15)
+    r, v = (np.asarray(x) for x in orbit.state_eci(o, 0.0))
+    p = a * (1 - e**2)
+    assert np.linalg.norm(r) == pytest.approx(p / (1 + e * math.cos(math.radians(nu))), rel=1e-12)
+    perigee = np.array([1.0, 0.0, 0.0])  # RAAN 0, argument of perigee 0: perigee on the node line
+    angle = math.degrees(math.acos(r @ perigee / np.linalg.norm(r)))
+    assert angle == pytest.approx(nu, abs=1e-9)
+    speed = math.sqrt(orbit.MU_EARTH * (2 / np.linalg.norm(r) - 1 / a))
+    assert np.linalg.norm(v) == pytest.approx(speed, rel=1e-12)
+    for bad in (-0.1, 1.0):
+        with pytest.raises(ValueError, match="eccentricity"):
+            orbit.Orbit.from_elements(a, bad, 30.0)
+
+
 # --------------------------------------------------------------------------------------------
 # the field along an orbit against ppigrf
 
