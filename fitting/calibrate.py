@@ -633,10 +633,68 @@ class CalibrationResult:
             "values": self.values, "sigma": {k: (v if math.isfinite(v) else None) for k, v in self.sigma.items()},
             "correlation": f(self.correlation), "initial": self.initial, "cost": self.cost.tolist(),
             "stages": list(self.stages), "predicted": f(self.predicted), "observed": f(self.observed),
+            "sigma_obs": f(self.sigma_obs), "jacobian": f(self.jacobian),
             "rms": self.rms, "dof": self.dof, "derivative": self.derivative, "seconds": self.seconds,
             "notes": list(self.notes),
             "scan": [{"values": v, "cost": c if math.isfinite(c) else None} for v, c in self.scan],
         }
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> CalibrationResult:
+        """The result that :meth:`to_dict` wrote (e.g. read back from its JSON file), so that a
+        finished calibration is reused instead of run again. ``None`` reads back as NaN in the
+        arrays and as inf in ``sigma`` (not identifiable)."""
+        a = lambda v: np.array(v if v is not None else [], dtype=np.float64)  # None -> nan
+        try:
+            names = tuple(d["names"])
+            return cls(
+                names=names, values={k: float(v) for k, v in d["values"].items()},
+                sigma={k: (math.inf if v is None else float(v)) for k, v in d["sigma"].items()},
+                correlation=a(d["correlation"]).reshape(len(names), len(names)),
+                initial={k: float(v) for k, v in d["initial"].items()}, cost=a(d["cost"]),
+                stages=tuple(d["stages"]), predicted=a(d["predicted"]), observed=a(d["observed"]),
+                sigma_obs=a(d["sigma_obs"]), jacobian=a(d["jacobian"]).reshape(-1, len(names)),
+                rms=float(d["rms"]), dof=int(d["dof"]), derivative=str(d["derivative"]),
+                seconds=float(d["seconds"]), notes=tuple(d["notes"]), quantity=str(d["quantity"]),
+                unit=str(d["unit"]),
+                scan=tuple((dict(s["values"]), math.inf if s["cost"] is None else float(s["cost"]))
+                           for s in d["scan"]))
+        except (KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"not a calibration result written by CalibrationResult.to_dict: {e!r}") from None
+
+
+def save_result(path: str | os.PathLike, result: CalibrationResult, inputs: Mapping | None = None) -> None:
+    """Write ``result`` as JSON to ``path`` (atomically: a reader never sees half a file), with
+    ``inputs``, a JSON-ready description of what the fit was computed from, for
+    :func:`load_result` to compare."""
+    text = json.dumps({"inputs": _json_normal(inputs), "result": result.to_dict()}, indent=1)
+    write_text_atomic(path, text + "\n")
+
+
+def load_result(path: str | os.PathLike, inputs: Mapping | None = None) -> CalibrationResult | None:
+    """The result :func:`save_result` wrote to ``path`` if it was computed from the same
+    ``inputs`` (compared as JSON), else ``None`` (no file, or other inputs: fit again).
+
+    Raises:
+        ValueError: the file exists but is not such a result (the message names it).
+    """
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        saved = json.loads(read_text_file(path, ValueError))
+        if not (isinstance(saved, dict) and "result" in saved):
+            raise ValueError("not a calibration result written by save_result (no 'result' entry)")
+        if saved.get("inputs") != _json_normal(inputs):
+            return None
+        return CalibrationResult.from_dict(saved["result"])
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}; delete it to fit again") from None
+
+
+def _json_normal(tree):
+    """``tree`` as JSON reads it back (tuples as lists, numpy arrays as lists of numbers)."""
+    return json.loads(json.dumps(tree, default=lambda o: o.tolist() if hasattr(o, "tolist") else float(o)))
 
 
 def _halton(count: int, dims: int) -> np.ndarray:

@@ -86,7 +86,7 @@ def test_scan_escapes_the_local_minimum_a_plain_fit_stops_in():
     assert res.to_dict()["scan"][3]["cost"] == pytest.approx(res.scan[3][1])
 
 
-def test_repeated_calibration_reuses_its_programs_and_new_data_do_not():
+def test_repeated_calibration_reuses_its_programs_and_new_data_do_not(tmp_path):
     """A calibration repeated with the same set-up and data (a notebook cell run again) runs the
     programs compiled the first time and gives the same numbers bit for bit; other observed
     values get programs of their own, not the stale ones. simulated_envelope is predict's
@@ -119,6 +119,31 @@ def test_repeated_calibration_reuses_its_programs_and_new_data_do_not():
     moved = cal.calibrate(params, config, initial, shifted, spec, **kw)
     assert moved.cost[0] != first.cost[0]
     assert np.array_equal(moved.observed, shifted.values)
+
+    # a finished calibration written as JSON reads back as the same result (a notebook reuses
+    # its week-long flight fit this way)
+    back = cal.CalibrationResult.from_dict(json.loads(json.dumps(first.to_dict())))
+    assert back.report() == first.report()
+    for field in dataclasses.fields(first):
+        a, b = getattr(first, field.name), getattr(back, field.name)
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(b, a)
+        else:
+            assert b == a, field.name
+    with pytest.raises(ValueError, match="not a calibration result.*'sigma_obs'"):
+        cal.CalibrationResult.from_dict({k: v for k, v in first.to_dict().items() if k != "sigma_obs"})
+    path = tmp_path / "fit.json"
+    inputs = {"observations": obs.values, "kw": kw, "dt_s": (config.dt,)}
+    assert cal.load_result(path, inputs) is None  # nothing saved yet
+    cal.save_result(path, first, inputs)
+    assert cal.load_result(path, inputs).report() == first.report()
+    assert cal.load_result(path, {**inputs, "dt_s": (2 * config.dt,)}) is None  # other inputs: fit again
+    path.write_text('{"inputs": null}')
+    with pytest.raises(ValueError, match=r"fit\.json: not a calibration result.*delete it"):
+        cal.load_result(path, inputs)
+    path.write_text("{")
+    with pytest.raises(ValueError, match=r"fit\.json: .*delete it"):
+        cal.load_result(path, inputs)
 
 
 def test_scan_offsets_cover_the_box():
