@@ -69,7 +69,9 @@ def test_nwl_preset_matches_the_report():
     assert 0.53 < b_max_oe < 0.56
 
 
-def test_quetzal1_preset_runs():
+def test_quetzal1_preset_builds_the_papers_spacecraft():
+    """The preset's magnet, rod constant and release rates; its motion is checked against an
+    independent integrator in test_oracles.test_quetzal1_tumble_matches_an_independent_integrator."""
     params, config, initial, run = presets.build(presets.get("quetzal1"))
     np.testing.assert_allclose(params.spacecraft.residual_moment, [0, 0, 0.74])
     # 95 mm x 1 mm rod: 0.73 V / (4 pi) emu per G
@@ -77,8 +79,6 @@ def test_quetzal1_preset_runs():
     np.testing.assert_allclose(params.spacecraft.rod_moment_per_gauss, 0.73 * v_cm3 / (4 * math.pi) * 1e-3, rtol=1e-9)
     s0 = simulator.initial_state(params, config, **initial)
     np.testing.assert_allclose(np.linalg.norm(s0.omega), math.radians(25.0) * math.sqrt(3), rtol=1e-2)
-    final, obs = jax.jit(simulator.simulate, static_argnums=(1, 3))(params, config, s0, 5)
-    assert np.all(np.isfinite(np.asarray(obs["omega"])))
 
 
 def test_simulate_command_writes_documented_outputs(tmp_path, capsys):

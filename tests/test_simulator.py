@@ -521,7 +521,9 @@ def test_vmap_over_initial_conditions_equals_loop():
 # 7. IGRF field
 
 
-def test_igrf_field_runs_and_differs_from_dipole():
+def test_igrf_field_differs_from_the_dipole_and_changes_the_motion():
+    """field="igrf" reaches the rods and the dynamics (its values along an orbit are checked
+    against ppigrf in test_oracles.test_simulator_field_along_an_orbit_matches_ppigrf)."""
     params, _, initial, _ = _nwl_build()
     start = simulator.initial_state(params, SHARED_CONFIG, **initial)
     _, od = SIM(params, SHARED_CONFIG, start, SHARED_SAVES)
