@@ -125,6 +125,10 @@ def test_8kg_coercivity_and_remanence_are_plausible(shipped):
     hc = MODEL.coercivity(H_TIP)
     br = MODEL.remanence(H_TIP)
     b_tip = float(MODEL.tip(H_TIP))
+    # the bands are the published ranges for annealed 48 % Ni-Fe (fitting.surrogate's docstring),
+    # 2.5x wide because the report's heat, anneal and loop depth are unknown: the lost curves
+    # have no value to check against, only plausibility. The 1 % checks below pin the shipped
+    # data file to the model.
     assert lo <= hc <= hi
     assert flo <= br / b_tip <= fhi
     # the same from the shipped points (linear interpolation)
