@@ -71,6 +71,44 @@ def test_rod_field_and_magnetic_torque_from_a_hand_built_state():
     np.testing.assert_allclose(np.asarray(omega_dot), expected, rtol=1e-10)
 
 
+def test_observed_angles_energy_and_gravity_gradient_from_a_hand_built_state():
+    """The rest of observe() at the same kind of state, each from its definition: the boom's angle
+    from the zenith, arccos(x_body . r_hat) with x_body = C_bi^T e_x; the magnet's angle from the
+    field, arccos(m . B / |m| |B|); the kinetic energy 0.5 w . I w; the gravity-gradient torque 3
+    mu / r^3 r_hat x I r_hat (body axes); the field in the orbital frame (x zenith R, z orbit
+    normal Q = r x v / |r x v|, y = Q x R)."""
+    params, config, initial, _ = presets.build(presets.get("quetzal1"), curves=CURVES)
+    sc = dataclasses.replace(params.spacecraft, residual_moment=jnp.array([0.3, -0.2, 0.5]),
+                             inertia=jnp.array([[0.8, 0.01, -0.02], [0.01, 1.1, 0.03], [-0.02, 0.03, 1.4]]))
+    params = dataclasses.replace(params, spacecraft=sc)
+    state = simulator.initial_state(params, config, **initial)
+    q = np.array([-0.2, 0.7, 0.1, -0.4])
+    q /= np.linalg.norm(q)
+    t = 777.0
+    w = np.array([0.01, -0.03, 0.02])
+    state = dataclasses.replace(state, q=jnp.asarray(q), t=jnp.asarray(t), omega=jnp.asarray(w))
+    obs = jax.jit(simulator.observe, static_argnums=1)(params, config, state)
+
+    env = simulator.environment(params, config, t)
+    r, v, b_eci = (np.asarray(a) for a in (env.r_eci, env.v_eci, env.b_eci))
+    c_bi = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix().T
+    r_hat = r / np.linalg.norm(r)
+    x_eci = c_bi.T @ np.array([1.0, 0.0, 0.0])
+    deg = math.degrees
+    assert float(obs["off_vertical"]) == pytest.approx(deg(math.acos(x_eci @ r_hat)), abs=1e-9)
+    m, b_body = np.asarray(sc.residual_moment), c_bi @ b_eci
+    cos = m @ b_body / (np.linalg.norm(m) * np.linalg.norm(b_body))
+    assert float(obs["magnet_field_angle"]) == pytest.approx(deg(math.acos(cos)), abs=1e-9)
+    inertia = np.asarray(sc.inertia)
+    assert float(obs["kinetic_energy"]) == pytest.approx(0.5 * w @ inertia @ w, rel=1e-12)
+    rb = c_bi @ r_hat
+    tau_gg = 3.0 * 3.986004418e14 / np.linalg.norm(r) ** 3 * np.cross(rb, inertia @ rb)  # EGM96 GM
+    np.testing.assert_allclose(np.asarray(obs["torque_gg"]), tau_gg, rtol=1e-9)
+    q_hat = np.cross(r, v) / np.linalg.norm(np.cross(r, v))
+    c_oi = np.array([r_hat, np.cross(q_hat, r_hat), q_hat])
+    np.testing.assert_allclose(np.asarray(obs["field_orbital"]), c_oi @ b_eci * 1e9, rtol=1e-12)
+
+
 # --------------------------------------------------------------------------------------------
 # J2 and the node rate
 

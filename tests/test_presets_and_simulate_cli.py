@@ -69,6 +69,16 @@ def test_nwl_preset_matches_the_report():
     assert 0.53 < b_max_oe < 0.56
 
 
+def test_simulator_defaults_are_the_main_jobs_settings():
+    """SimConfig() runs what `hystjax simulate` runs on the nwl preset (README: dt 10 s, a save
+    every minute, the dipole field, the stage coupling), so library and command agree."""
+    run = presets.get("nwl")["run"]
+    config = simulator.SimConfig()
+    assert (config.dt, config.steps_per_save, config.field, config.rod_update) == (10.0, 6, "dipole", "stage")
+    assert (run["dt_s"], run["steps_per_save"], run["field"], run["rod_update"]) == (10.0, 6, "dipole", "stage")
+    assert config.gravity_gradient and config.magnetic
+
+
 def test_quetzal1_preset_builds_the_papers_spacecraft():
     """The preset's magnet, rod constant and release rates; its motion is checked against an
     independent integrator in test_oracles.test_quetzal1_tumble_matches_an_independent_integrator."""
