@@ -99,6 +99,13 @@ def test_observed_angles_energy_and_gravity_gradient_from_a_hand_built_state():
     m, b_body = np.asarray(sc.residual_moment), c_bi @ b_eci
     cos = m @ b_body / (np.linalg.norm(m) * np.linalg.norm(b_body))
     assert float(obs["magnet_field_angle"]) == pytest.approx(deg(math.acos(cos)), abs=1e-9)
+    for moment in ([0.0, 0.0, 0.74], [0.0, 0.0, 0.0]):  # the preset's magnet; no fixed moment
+        other = dataclasses.replace(params, spacecraft=dataclasses.replace(sc, residual_moment=jnp.array(moment)))
+        angle = float(simulator.observe(other, config, state)["magnet_field_angle"])
+        if any(moment):
+            assert angle == pytest.approx(deg(math.acos(b_body[2] / np.linalg.norm(b_body))), abs=1e-9)
+        else:
+            assert math.isnan(angle)  # documented: NaN without a fixed moment
     inertia = np.asarray(sc.inertia)
     assert float(obs["kinetic_energy"]) == pytest.approx(0.5 * w @ inertia @ w, rel=1e-12)
     rb = c_bi @ r_hat
