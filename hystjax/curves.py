@@ -490,11 +490,10 @@ def check_curves(curves: ReferenceCurves, samples: int = 4001) -> list[str]:
         below = ends[k - 1]
         if not np.isfinite(below):
             below = 2.0 * h_tip
-            if k - 1 < K - 1:
-                findings.append(
-                    f"curve {k} never reaches B_tip = {b_tip:.6g} G within X <= 2 H_tip; "
-                    f"curve {k + 1} is checked up to X = {below:.6g} Oe"
-                )
+            findings.append(
+                f"curve {k} never reaches B_tip = {b_tip:.6g} G within X <= 2 H_tip; "
+                f"curve {k + 1} is checked up to X = {below:.6g} Oe"
+            )
         usable[k] = below
     for k in range(K):
         x = np.linspace(0.0, usable[k], samples)

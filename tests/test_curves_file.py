@@ -452,6 +452,18 @@ def test_check_finds_nothing_in_a_fine_hand_made_table():
     assert hystjax.check_curves(table) == []
 
 
+def test_check_reports_a_curve_that_never_reaches_the_tip():
+    """Curve 2 rising to only 0.8 B_tip at X = 2 H_tip: curve 3 is used wherever curve 2 lies
+    below, so it is checked over the whole range X <= 2 H_tip = 1 Oe (and found decreasing
+    beyond its peak at u = 1.2)."""
+    h0, b0 = 0.5, 9000.0
+    rows = simple_rows(h0, b0)
+    rows[1] = [0.0, 0.4 * b0 / h0, 0.0]
+    findings = hystjax.check_curves(hystjax.ReferenceCurves.create(rows, h0, b0))
+    assert "curve 2 never reaches B_tip = 9000 G within X <= 2 H_tip; curve 3 is checked up to X = 1 Oe" in findings
+    assert any(f.startswith("curve 3 ") and "decreas" in f for f in findings), findings
+
+
 def test_check_reports_a_decrease_inside_the_usable_range():
     """The same table with curve 3 peaking at u = 0.9, inside its usable range."""
     h0, b0 = 0.5, 9000.0

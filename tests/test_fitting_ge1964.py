@@ -184,6 +184,19 @@ def test_table_shape_and_check_curves(fitted):
             assert np.polynomial.polynomial.polyval(x_end, coeffs[k]) == pytest.approx(B_TIP, abs=1e-6)
 
 
+@pytest.mark.parametrize("h_begin, b_begin", [(-0.7, -0.5 * B_TIP), (-0.3, B_TIP)])
+def test_a_curve_that_begins_outside_the_major_loop_is_refused(h_begin, b_begin):
+    """An ascending curve must begin inside the loop: -H_tip < H < H_tip (its range 0 < X_end <
+    2 H_tip) and -B_tip < B < B_tip. Here one begins at H = -0.7 Oe, beyond the tip's -0.5924 Oe
+    (X_end = 1.29 Oe > 2 H_tip = 1.18 Oe), and one at B = B_tip."""
+    major, curves = ring_branches()
+    h = np.linspace(h_begin, H_TIP, 150)
+    outside = ring(h, np.linspace(b_begin, B_TIP, 150))
+    with pytest.raises(ValueError, match="not inside the major loop"):
+        ge1964.build_table(major, [*curves[:2], outside], h_tip_oe=H_TIP - D_M * B_TIP, b_tip_g=B_TIP,
+                           d_m=D_M)
+
+
 def test_residuals_of_fitted_curves(fitted):
     """Appendix II's printout. Measured: curve 1 max 38 G (RMS 19), curve 3 28 G, curves 5-9
     <= 4 G; bound 0.5 % of B_tip (46 G) on every curve."""

@@ -517,6 +517,27 @@ def test_vmap_over_initial_conditions_equals_loop():
     assert np.min(np.abs(np.diff(np.asarray(batched_final.omega[:, 1])))) > 1e-7
 
 
+def test_num_valid_stops_the_run_after_that_many_steps():
+    """simulate(..., num_valid=n) is the run of n steps: the final state is that of n single
+    steps; the save of the block that is cut short, and every later one, is the state after step
+    n; the saves before it are the uncut run's."""
+    params, config, initial, _ = _nwl_build()
+    config = dataclasses.replace(config, dt=20.0, steps_per_save=5)
+    state = simulator.initial_state(params, config, **initial)
+    final, obs = jax.jit(simulator.simulate, static_argnums=(1, 3))(params, config, state, 4, 13)
+    s = state
+    after = []
+    for _ in range(13):
+        s = STEP(params, config, s)
+        after.append(s)
+    np.testing.assert_allclose(final.omega, s.omega, rtol=1e-12)
+    np.testing.assert_allclose(final.rods.b, s.rods.b, rtol=1e-12)
+    assert float(final.t) == 13 * 20.0
+    np.testing.assert_allclose(obs["t"], [100.0, 200.0, 260.0, 260.0])
+    np.testing.assert_allclose(obs["rod_B"][1], after[9].rods.b, rtol=1e-12)
+    np.testing.assert_allclose(obs["rod_B"][3], s.rods.b, rtol=1e-12)
+
+
 # --------------------------------------------------------------------------------------------
 # 7. IGRF field
 
