@@ -1,6 +1,6 @@
 """A realistic-looking field history along a satellite's rods, for benchmarks and examples.
 
-Until the attitude simulator lands (issue #3) this stands in for it: a tilted centred dipole
+A stand-in for the simulator's field, cheap and independent of it: a tilted centred dipole
 (0.30 G equatorial surface field, 11 deg tilt, turning with the Earth) seen from a circular
 orbit, projected on rods along the body Y and Z axes of a gravity-gradient satellite that
 librates in pitch and roll about the local vertical with slowly decaying amplitude. In free

@@ -554,6 +554,15 @@ def _advance(model, t, q_arr, w_arr, work, sh, sb, depth, direction, h_prev, dh_
     return t, work
 
 
+@njit(nogil=True)
+def _copy_arrays(st):
+    """Fresh copies of a State's array fields (the loops advance them in place): q, omega, the
+    stacks, depth, direction, h_prev, dh_prev, b and the two counts."""
+    return (st.q.copy(), st.omega.copy(), st.stack_h.copy(), st.stack_b.copy(), st.depth.copy(),
+            st.direction.copy(), st.h_prev.copy(), st.dh_prev.copy(), st.b.copy(),
+            st.overflow_count.copy(), st.beyond_tip_count.copy())
+
+
 @njit(nogil=True, fastmath=_FASTMATH)
 def run(prepared, n_steps):
     """Advance one trajectory ``n_steps`` RK4 steps of ``model.dt`` s, exactly as
@@ -569,11 +578,7 @@ def run(prepared, n_steps):
         counts.
     """
     model, st = prepared
-    q, w = st.q.copy(), st.omega.copy()
-    sh, sb, depth = st.stack_h.copy(), st.stack_b.copy(), st.depth.copy()
-    direction, h_prev = st.direction.copy(), st.h_prev.copy()
-    dh_prev, b = st.dh_prev.copy(), st.b.copy()
-    ovf, bey = st.overflow_count.copy(), st.beyond_tip_count.copy()
+    q, w, sh, sb, depth, direction, h_prev, dh_prev, b, ovf, bey = _copy_arrays(st)
     t, work = _advance(model, st.t, q, w, st.work, sh, sb, depth, direction, h_prev, dh_prev, b,
                        ovf, bey, n_steps)
     return State(t, q, w, work, sh, sb, depth, direction, h_prev, dh_prev, b, ovf, bey)
@@ -593,11 +598,7 @@ def run_batch(prepared_batch, n_steps):
         The final batched :class:`State` (units as :func:`run`).
     """
     model, st = prepared_batch
-    q, w = st.q.copy(), st.omega.copy()
-    sh, sb, depth = st.stack_h.copy(), st.stack_b.copy(), st.depth.copy()
-    direction, h_prev = st.direction.copy(), st.h_prev.copy()
-    dh_prev, b = st.dh_prev.copy(), st.b.copy()
-    ovf, bey = st.overflow_count.copy(), st.beyond_tip_count.copy()
+    q, w, sh, sb, depth, direction, h_prev, dh_prev, b, ovf, bey = _copy_arrays(st)
     t, work = st.t.copy(), st.work.copy()
     # numba cannot pass a tuple into a parfor body (parfor_lowering fails on it): the model goes
     # in as its fields and is rebuilt inside the loop

@@ -1,6 +1,6 @@
 """Variants of the joint fit on the surrogate data, judged on the same held-out histories as
-benchmarks/bench_fitting.py (the evidence behind issue #4's note on "the joint fit is not worse
-anywhere").
+benchmarks/bench_fitting.py: on how many of them each variant is better or worse than the
+pipeline's table.
 
     python benchmarks/study_joint_variants.py [--quick]
 

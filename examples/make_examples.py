@@ -4,7 +4,7 @@
 
 * ``synthetic-curves.json``: the SYNTHETIC 11-curve table of tests/analytic_loop.py (degree-7 fits
   to an arctan-type analytic loop, tip 0.5924 Oe / 9200 G). It is not a material measurement;
-  real tables come from digitized loops with the fitting tools (issue #4).
+  real tables come from digitized loops with the fitting tools (``hystjax fit``).
 * ``orbit-field.csv``: 20 orbits of the field along a Y rod (benchmarks/orbit_field.py), H in Oe,
   200 accepted steps per orbit.
 """

@@ -1,5 +1,4 @@
-"""Judging a fitted table against the known model that made its data (issue #4, "what must be
-shown"): the surrogate's Preisach model (:mod:`fitting.surrogate`) is the truth, its ring-sample
+"""Judging a fitted table against the known model that made its data: the surrogate's Preisach model (:mod:`fitting.surrogate`) is the truth, its ring-sample
 branches are the training data (demagnetisation-corrected with the report's eq. 1), and the
 table's *traced* B is compared with the model's *rod* response
 (:meth:`fitting.surrogate.PreisachModel.rod_trace`, H_e = H_i + D_M B solved exactly) on
