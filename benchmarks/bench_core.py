@@ -15,10 +15,13 @@ Figures, all float64 on this process's CPU devices:
 
 1. one trajectory: ``jax.jit`` of :func:`hystjax.simulator.simulate` (one save per 100 steps,
    so ``observe`` costs 1 % of a step) against ``reference_numba.run``: compile time, steps/s,
-   and XLA's FLOPs per step from the compiled program's cost analysis;
+   and XLA's FLOPs per step from the cost analysis of :func:`hystjax.simulator.advance` over
+   one step (which counts the environment at three times; a longer block needs two per step);
 2. a batch: ``jax.vmap`` of the same simulate over members released at different pitch angles,
-   member-steps/s against the batch size, against ``reference_numba.run_batch``
-   (``numba.prange`` over members) on each thread count;
+   member-steps/s against the batch size, each member reading its own time from its state and
+   ("shared") with the common start time passed as ``start_time``, which computes the
+   environment once for all members; against ``reference_numba.run_batch`` (``numba.prange``
+   over members) on each thread count;
 3. the ratio of each JAX figure to the best numba figure at the same size.
 """
 
@@ -111,7 +114,7 @@ def main() -> None:
     t0 = time.perf_counter()
     compiled = one.lower(params, s0).compile()
     compile_s = time.perf_counter() - t0
-    flops = _step_flops(lambda p, s: simulator.step(p, config, s), params, s0)
+    flops = _step_flops(lambda p, s: simulator.advance(p, config, s, 1), params, s0)
     jax_one = steps / _best(compiled, params, s0)
     numba_one = steps / _best(ref.run, prepared, steps)
     print(f"\none trajectory, {steps:,d} steps:")
@@ -120,21 +123,25 @@ def main() -> None:
     print(f"  hystjax / numba: {jax_one / numba_one:.3f}")
 
     # 2. batches
-    print(f"\nbatch, {batch_steps:,d} steps per member (member-steps/s):")
-    head = f"  {'members':>8s} {'hystjax':>12s} {'compile':>8s} {'FLOP/m-step':>12s}"
-    head += "".join(f" {f'numba {t} thr':>13s}" for t in threads) + f" {'ratio':>7s}"
+    print(f"\nbatch, {batch_steps:,d} steps per member (member-steps/s; 'shared': the members' "
+          "common start time passed outside the state, as a sweep can):")
+    head = f"  {'members':>8s} {'hystjax':>12s} {'shared':>12s} {'compile':>8s} {'FLOP/m-step':>12s}"
+    head += "".join(f" {f'numba {t} thr':>13s}" for t in threads) + f" {'ratio':>7s} {'shared':>7s}"
     print(head)
     compiled_batch_ref = False
     for n in batches:
         pitches = jnp.linspace(-0.6, 0.6, n)
         states = jax.jit(jax.vmap(lambda p: simulator.initial_state(
             params, config, roll=0.2, pitch=p)))(pitches)
-        many = jax.jit(jax.vmap(lambda s: simulator.simulate(params, config, s, batch_steps // SAVE_EVERY)[0]))
-        t0 = time.perf_counter()
-        cm = many.lower(states).compile()
-        cb = time.perf_counter() - t0
-        fb = _step_flops(jax.vmap(lambda s: simulator.step(params, config, s)), states) / n
-        jax_rate = n * batch_steps / _best(cm, states)
+        rates_jax = []
+        for start in (None, 0.0):
+            many = jax.jit(jax.vmap(lambda s, start=start: simulator.simulate(
+                params, config, s, batch_steps // SAVE_EVERY, start_time=start)[0]))
+            t0 = time.perf_counter()
+            cm = many.lower(states).compile()
+            cb = time.perf_counter() - t0
+            rates_jax.append(n * batch_steps / _best(cm, states))
+        fb = _step_flops(jax.vmap(lambda s: simulator.advance(params, config, s, 1)), states) / n
         batch = ref.prepare_batch(params, config, states)
         if not compiled_batch_ref:
             ref.run_batch(batch, 1)
@@ -143,8 +150,9 @@ def main() -> None:
         for t in threads:
             numba.set_num_threads(t)
             rates.append(n * batch_steps / _best(ref.run_batch, batch, batch_steps))
-        line = f"  {n:8d} {jax_rate:12,.0f} {cb:7.1f}s {fb:12,.0f}"
-        line += "".join(f" {r:13,.0f}" for r in rates) + f" {jax_rate / max(rates):7.3f}"
+        line = f"  {n:8d} {rates_jax[0]:12,.0f} {rates_jax[1]:12,.0f} {cb:7.1f}s {fb:12,.0f}"
+        line += "".join(f" {r:13,.0f}" for r in rates)
+        line += f" {rates_jax[0] / max(rates):7.3f} {rates_jax[1] / max(rates):7.3f}"
         print(line)
     print("\nratio: hystjax / the best numba thread count at the same size")
 

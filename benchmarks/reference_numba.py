@@ -15,47 +15,34 @@ It exits with status 1 when an agreement figure is not below 1e-9.
 The physics is that of :func:`hystjax.simulator.step` and nothing else; every kernel below names
 the project function it mirrors and keeps that function's order of floating-point operations:
 
-* orbit: :func:`hystjax.orbit.state_eci` (Kepler's equation by the same fixed number of Newton
-  iterations, the perifocal-to-ECI rotation R3(-raan) R1(-i) R3(-argp), the node's precession
-  term), :func:`~hystjax.orbit.eci_to_ecef_matrix` / :func:`~hystjax.orbit.gmst_rad`,
-  :func:`~hystjax.orbit.decimal_year`, :func:`~hystjax.orbit.orbital_rate`;
-* field: :func:`hystjax.geomag.dipole_field_ecef` with the dipole moment of
-  :func:`~hystjax.geomag.dipole_moment_ecef`, whose degree-1 IGRF coefficients are interpolated
-  linearly in time between the 5-year epochs as :func:`~hystjax.geomag.igrf_coefficients` does
-  (the table is the project's own, ``geomag.load_igrf()``). The full IGRF field is not mirrored:
-  :func:`prepare` refuses ``field="igrf"``;
-* dynamics: :func:`hystjax.simulator.environment`, ``_torques``, ``_derivatives`` (gravity
-  gradient, the rods' and the residual moment's torque, Euler's equations, the quaternion
-  kinematics of :func:`hystjax.attitude.quat_derivative`, the magnetic work rate), the RK4
-  stages of :func:`~hystjax.simulator.step` at t, t + dt/2, t + dt, ``_stage_rod_b`` (rod
-  coupling "stage": B peeked at each later stage's field; "report": B of the last accepted
-  step), :func:`~hystjax.attitude.quat_normalize` and the commit of the rod histories at the
-  new field after each step;
+* orbit and field: :func:`hystjax.environment.at` with field="dipole" (Kepler's equation by
+  the same fixed number of Newton iterations, the perifocal axes turned into the node frame,
+  then by the node's angle, the node's precession term; the sidereal angle linear in time; the
+  IGRF dipole moment piecewise linear in time and turned into ECI). The time-independent numbers
+  come from :func:`hystjax.environment.plan`, converted to numpy once in :func:`prepare`. The
+  full IGRF field is not mirrored: :func:`prepare` refuses ``field="igrf"``;
+* dynamics: :func:`hystjax.simulator.advance` and what it calls (``_torques``, ``_derivatives``:
+  gravity gradient, the rods' and the residual moment's torque, Euler's equations with the
+  inverse inertia tensor, the quaternion kinematics of :func:`hystjax.attitude.quat_derivative`,
+  the magnetic work rate), the RK4 stages of step j at t0 + (2 j + c) dt / 2, ``_stage_rod_b``
+  (rod coupling "stage": B peeked at each later stage's field; "report": B of the last accepted
+  step), the normalisation of q and the commit of the rod histories at the new field;
 * rods: :func:`hystjax.hysteresis.update_rod` (reversal test with the 16-ulp rounding rule,
   push, overflow policy, return-point pops, beyond-tip reset) and
   :func:`~hystjax.hysteresis.curve_flux_density` (eqs. 69-76: the reference-curve pair chosen
   by eq. 70, coefficients of eqs. 72-73 slid by eq. 75); :func:`~hystjax.hysteresis.
   peek_flux_density` is the same step without writing the history.
 
-Two things are done differently, neither of which changes a number: the environment at the end
-of a step (t + dt) is reused as the next step's environment at its start (the same time, so
-the same value; the JAX step evaluates it again), and the inertia tensor's LU factors are
-computed once in :func:`prepare` instead of at every stage (the same factors each time). The
-linear solve follows the LAPACK route JAX takes on the CPU (getrf with partial pivoting, then
-two triangular solves that multiply by the reciprocal of U's diagonal, as OpenBLAS' trsm
-does): for a diagonal inertia tensor (both presets) it is bit-identical to
-``jnp.linalg.solve``; for a general one it agrees to rounding.
+The environment at the end of a step (t + dt) is reused as the next step's at its start: the
+same time, so the same value (the JAX block evaluates each time once too).
 
 Agreement is to rounding, not bitwise: XLA on the CPU contracts a * b + c into fused
-multiply-adds (FMA) inside its fusions. That matters here in one place above all: the sidereal
-angle of :func:`hystjax.orbit.gmst_rad`, 280.46061837 + 360.98564736629 * days, is about -4.7e6
-degrees for nwl's 1964 epoch (days since J2000 = -12967.5), so one ulp of it is 9.3e-10 deg
-(1.6e-11 rad) of Earth rotation, and XLA's FMA rounding differs from the unfused one by that
-much on about a quarter of the samples. Compiled without contraction, this loop drifts from
-hystjax by 5e-9 in omega after 1000 nwl steps (1e-12 already after 50); with
-``fastmath={"contract"}`` (fused multiply-adds allowed, no other fast-math licence; the
-default, :data:`CONTRACT`) the largest difference after 1000 steps is 5.5e-12 (nwl, "stage",
-omega), and the rods' stack depths and counts agree exactly.
+multiply-adds (FMA) inside its fusions, and this loop lets LLVM do the same
+(``fastmath={"contract"}``, no other fast-math licence: :data:`CONTRACT`), but the two compilers
+do not contract the same products. The largest difference after 1000 steps is 4.5e-11 (nwl,
+"stage", omega), and the rods' stack depths and counts agree exactly. The nwl trajectory
+amplifies rounding: a difference of 1.6e-11 rad in the Earth's rotation angle alone grows to
+5e-9 in omega over the same 1000 steps.
 
 Nothing is compiled or printed at import time: the kernels are compiled on first call.
 
@@ -82,15 +69,16 @@ _FASTMATH = {"contract"} if CONTRACT else False
 Model = collections.namedtuple(
     "Model",
     [
-        "orbit",  # (8,) a m, e, i rad, raan rad, raan_rate rad/s, argp rad, M0 rad, epoch days
-        "igrf_epochs",  # (E,) decimal years of the IGRF epochs
-        "igrf_g1",  # (E, 3) degree-1 Gauss coefficients (g11, h11, g10) at each epoch, nT
-        "igrf_g1_rate",  # (E, 3) their rates after each epoch (last: secular variation), nT/yr
-        "consts",  # (6,) MU_EARTH m^3/s^2, 4 pi a^3 / mu0 A m^2/T, mu0 / 4 pi T m/A,
-        #             Oe per T, 16 eps (tracer rounding), days per Julian year (_C_* below)
-        "inertia_lu",  # (3, 3) LU factors of the inertia tensor (unit-lower L below the diagonal)
-        "inertia_piv",  # (3,) int64 row interchanges of the factorisation (LAPACK ipiv, 0-based)
-        "inertia_recip",  # (3,) 1 / U_kk
+        "orbit",  # (7,) a m, e, n rad/s, sqrt(1 - e^2), M0 rad, raan rad, raan_rate rad/s
+        "node_axes",  # (2, 3) perifocal x and y axes in the node frame: R1(-i) R3(-argp)
+        "gmst",  # (1,) Greenwich sidereal angle at the epoch, rad
+        "moment",  # (3,) IGRF dipole moment at the epoch, Earth-fixed, A m^2
+        "moment_rate",  # (3,) its rate at the epoch, A m^2/s
+        "knot_times",  # (E,) later IGRF epochs, s after the epoch (inf for earlier ones)
+        "knot_changes",  # (E, 3) the change of the moment's rate at each, A m^2/s
+        "consts",  # (5,) MU_EARTH m^3/s^2, mu0 / 4 pi T m/A, Oe per T, 16 eps (tracer
+        #             rounding), sidereal rate rad/s (_C_* below)
+        "inverse_inertia",  # (3, 3) 1 / (kg m^2)
         "inertia",  # (3, 3) inertia tensor, body axes, kg m^2
         "residual_moment",  # (3,) fixed moment, body axes, A m^2
         "rod_axes",  # (n, 3) unit rod axes, body axes
@@ -126,7 +114,7 @@ State.__doc__ = """One trajectory's state (a hystjax ``SimState`` as numpy array
 :func:`run_batch` every field has a leading axis over the members (``t`` and ``work`` (M,))."""
 
 # indices into Model.consts
-_C_MU, _C_DIPOLE, _C_MU0_4PI, _C_OE_PER_T, _C_TOL, _C_DAYS_PER_YEAR = range(6)
+_C_MU, _C_MU0_4PI, _C_OE_PER_T, _C_TOL, _C_GMST_RATE = range(5)
 # indices into Model.flags
 _F_GG, _F_MAG, _F_STAGE, _F_KEPLER = range(4)
 
@@ -157,43 +145,6 @@ def _matvec(m, v):
 
 
 @_jit
-def _matvec_t(m, v):
-    """m.T @ v."""
-    return (
-        m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
-        m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
-        m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2],
-    )
-
-
-@_jit
-def _matmul(a, b):
-    """a @ b of two 3x3 row-tuple matrices."""
-    c0 = (b[0][0], b[1][0], b[2][0])
-    c1 = (b[0][1], b[1][1], b[2][1])
-    c2 = (b[0][2], b[1][2], b[2][2])
-    return (
-        (_dot(a[0], c0), _dot(a[0], c1), _dot(a[0], c2)),
-        (_dot(a[1], c0), _dot(a[1], c1), _dot(a[1], c2)),
-        (_dot(a[2], c0), _dot(a[2], c1), _dot(a[2], c2)),
-    )
-
-
-@_jit
-def _rot1(angle):
-    """hystjax.orbit._rot1: rotation about x by ``angle`` (rad), frame sense."""
-    c, s = math.cos(angle), math.sin(angle)
-    return ((1.0, 0.0, 0.0), (0.0, c, s), (0.0, -s, c))
-
-
-@_jit
-def _rot3(angle):
-    """hystjax.orbit._rot3: rotation about z by ``angle`` (rad), frame sense."""
-    c, s = math.cos(angle), math.sin(angle)
-    return ((c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0))
-
-
-@_jit
 def _dcm(q):
     """hystjax.attitude.dcm: C_bi (ECI -> body) of a unit quaternion (w, x, y, z)."""
     w, x, y, z = q
@@ -217,108 +168,61 @@ def _quat_derivative(q, w):
     )
 
 
-@_jit
-def _solve_inertia(model, rhs):
-    """jnp.linalg.solve(inertia, rhs) with the LU factors from :func:`prepare` (getrs: row
-    interchanges, unit-lower forward substitution, upper back substitution multiplying by the
-    reciprocal diagonal, column by column as dtrsm). rhs in N m, result in rad/s^2."""
-    lu, piv, rec = model.inertia_lu, model.inertia_piv, model.inertia_recip
-    x0, x1, x2 = rhs
-    if piv[0] == 1:
-        x0, x1 = x1, x0
-    elif piv[0] == 2:
-        x0, x2 = x2, x0
-    if piv[1] == 2:
-        x1, x2 = x2, x1
-    x1 = x1 - x0 * lu[1, 0]  # L y = P b
-    x2 = x2 - x0 * lu[2, 0]
-    x2 = x2 - x1 * lu[2, 1]
-    x2 = x2 * rec[2]  # U x = y
-    x0 = x0 - x2 * lu[0, 2]
-    x1 = x1 - x2 * lu[1, 2]
-    x1 = x1 * rec[1]
-    x0 = x0 - x1 * lu[0, 1]
-    x0 = x0 * rec[0]
-    return (x0, x1, x2)
-
-
 # ------------------------------------------------------------------------------------------------
 # orbit and field (hystjax.orbit, hystjax.geomag)
 
 
 @_jit
+def _turn_z(angle, v):
+    """environment._turn_z: R3(-angle) v, v turned by +angle (rad) about z."""
+    c, s = math.cos(angle), math.sin(angle)
+    return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+
+
+@_jit
 def _state_eci(model, t):
-    """hystjax.orbit.state_eci: position (m) and velocity (m/s), ECI, at t (s after the epoch)."""
+    """hystjax.environment.state_eci: position (m) and velocity (m/s), ECI, at t (s after the
+    epoch)."""
     o = model.orbit
-    a, e, inc, raan0, raan_rate, argp, mean0 = o[0], o[1], o[2], o[3], o[4], o[5], o[6]
-    n = math.sqrt(model.consts[_C_MU] / (a * (a * a)))  # Orbit.mean_motion
+    a, e, n, root, mean0, raan0, raan_rate = o[0], o[1], o[2], o[3], o[4], o[5], o[6]
     mean = mean0 + n * t
     ecc = mean + e * math.sin(mean)
     for _ in range(model.flags[_F_KEPLER]):
         ecc = ecc - (ecc - e * math.sin(ecc) - mean) / (1.0 - e * math.cos(ecc))
     cos_e, sin_e = math.cos(ecc), math.sin(ecc)
-    root = math.sqrt(1.0 - e * e)
-    r_pf = (a * (cos_e - e), a * root * sin_e, 0.0)
     edot = n / (1.0 - e * cos_e)
-    v_pf = (-a * sin_e * edot, a * root * cos_e * edot, 0.0)
+    x, y = a * (cos_e - e), a * root * sin_e
+    vx, vy = -a * sin_e * edot, a * root * cos_e * edot
+    pn, qn = model.node_axes[0], model.node_axes[1]
     raan = raan0 + raan_rate * t
-    rot = _matmul(_matmul(_rot3(-raan), _rot1(-inc)), _rot3(-argp))
-    r = _matvec(rot, r_pf)
-    v_rot = _matvec(rot, v_pf)
-    spin = _cross((0.0 * raan, 0.0 * raan, raan_rate + 0.0 * raan), r)
-    v = (v_rot[0] + spin[0], v_rot[1] + spin[1], v_rot[2] + spin[2])
-    return r, v
-
-
-@_jit
-def _gmst(days):
-    """hystjax.orbit.gmst_rad: Greenwich mean sidereal angle (rad) at ``days`` since J2000."""
-    deg = 280.46061837 + 360.98564736629 * days
-    rem = np.fmod(deg, 360.0)  # jnp.mod: floored remainder (fmod is exact)
-    if rem != 0.0 and rem < 0.0:
-        rem = rem + 360.0
-    return rem * (np.pi / 180)
-
-
-@_jit
-def _dipole_field_eci(model, r_eci, days):
-    """hystjax.geomag.dipole_field_ecef (moment from dipole_moment_ecef at the decimal year of
-    ``days`` since J2000) seen from ECI: the flux density in ECI, T, at ``r_eci`` (m)."""
-    c_ei = _rot3(_gmst(days))  # orbit.eci_to_ecef_matrix
-    pe = _matvec(c_ei, r_eci)
-    r_km = (pe[0] * 1e-3, pe[1] * 1e-3, pe[2] * 1e-3)
-    year = 2000.0 + (days + 0.5) / model.consts[_C_DAYS_PER_YEAR]  # orbit.decimal_year
-    # geomag.igrf_coefficients: linear in time from the epoch at or before ``year``
-    epochs = model.igrf_epochs
-    k = 0
-    while k + 1 < epochs.shape[0] and epochs[k + 1] <= year:
-        k += 1
-    dty = year - epochs[k]
-    g1, rate = model.igrf_g1, model.igrf_g1_rate
-    fac = model.consts[_C_DIPOLE]
-    m = (fac * ((g1[k, 0] + rate[k, 0] * dty) * 1e-9),
-         fac * ((g1[k, 1] + rate[k, 1] * dty) * 1e-9),
-         fac * ((g1[k, 2] + rate[k, 2] * dty) * 1e-9))
-    rv = (r_km[0] * 1e3, r_km[1] * 1e3, r_km[2] * 1e3)
-    rn = math.sqrt(rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2])
-    rh = (rv[0] / rn, rv[1] / rn, rv[2] / rn)
-    mr3 = 3 * (m[0] * rh[0] + m[1] * rh[1] + m[2] * rh[2])
-    r3 = rn * (rn * rn)
-    c = model.consts[_C_MU0_4PI]
-    b_nt = ((c * (mr3 * rh[0] - m[0]) / r3) * 1e9,
-            (c * (mr3 * rh[1] - m[1]) / r3) * 1e9,
-            (c * (mr3 * rh[2] - m[2]) / r3) * 1e9)
-    b = _matvec_t(c_ei, b_nt)
-    return (b[0] * 1e-9, b[1] * 1e-9, b[2] * 1e-9)
+    r = _turn_z(raan, (x * pn[0] + y * qn[0], x * pn[1] + y * qn[1], x * pn[2] + y * qn[2]))
+    v = _turn_z(raan, (vx * pn[0] + vy * qn[0], vx * pn[1] + vy * qn[1], vx * pn[2] + vy * qn[2]))
+    # the node's precession adds raan_rate * z x r to the inertial velocity
+    return r, (v[0] - raan_rate * r[1], v[1] + raan_rate * r[0], v[2])
 
 
 @_jit
 def _environment(model, t):
-    """hystjax.simulator.environment with field="dipole": r (m), v (m/s), B (T), all ECI, at t (s
+    """hystjax.environment.at with field="dipole": r (m), v (m/s), B (T), all ECI, at t (s
     after the epoch)."""
     r, v = _state_eci(model, t)
-    days = model.orbit[7] + t / 86400.0
-    return r, v, _dipole_field_eci(model, r, days)
+    angle = model.gmst[0] + model.consts[_C_GMST_RATE] * t
+    m0 = model.moment[0] + model.moment_rate[0] * t
+    m1 = model.moment[1] + model.moment_rate[1] * t
+    m2 = model.moment[2] + model.moment_rate[2] * t
+    for j in range(model.knot_times.shape[0]):  # dipole_moment: later epochs' rate changes
+        hinge = max(t - model.knot_times[j], 0.0)
+        m0 += hinge * model.knot_changes[j, 0]
+        m1 += hinge * model.knot_changes[j, 1]
+        m2 += hinge * model.knot_changes[j, 2]
+    m = _turn_z(angle, (m0, m1, m2))  # ECI
+    rr = _dot(r, r)
+    mr3 = 3 * _dot(m, r)
+    c = model.consts[_C_MU0_4PI]
+    den = rr * math.sqrt(rr)
+    b = ((c * (mr3 * r[0] / rr - m[0])) / den, (c * (mr3 * r[1] / rr - m[1])) / den,
+         (c * (mr3 * r[2] / rr - m[2])) / den)
+    return r, v, b
 
 
 # ------------------------------------------------------------------------------------------------
@@ -448,15 +352,17 @@ def _derivatives(model, r, v, b_eci, q, w, rod_b):
     v (m/s), B (T) in ECI, attitude q, body rates w (rad/s) and rods' B ``rod_b`` (G)."""
     c_bi = _dcm(q)
     b_body = _matvec(c_bi, b_eci)
-    r_norm = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-    r_hat_b = _matvec(c_bi, (r[0] / r_norm, r[1] / r_norm, r[2] / r_norm))
+    rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+    r_norm = math.sqrt(rr)
+    rb = _matvec(c_bi, r)
+    r_hat_b = (rb[0] / r_norm, rb[1] / r_norm, rb[2] / r_norm)
     inertia = model.inertia
     ti = ((inertia[0, 0], inertia[0, 1], inertia[0, 2]),
           (inertia[1, 0], inertia[1, 1], inertia[1, 2]),
           (inertia[2, 0], inertia[2, 1], inertia[2, 2]))
     tau_gg = (0.0, 0.0, 0.0)
     if model.flags[_F_GG]:
-        g = 3.0 * model.consts[_C_MU] / (r_norm * (r_norm * r_norm))
+        g = 3.0 * model.consts[_C_MU] / (rr * r_norm)
         cr = _cross(r_hat_b, _matvec(ti, r_hat_b))
         tau_gg = (g * cr[0], g * cr[1], g * cr[2])
     tau_mag = (0.0, 0.0, 0.0)
@@ -473,11 +379,12 @@ def _derivatives(model, r, v, b_eci, q, w, rod_b):
     gyro = _cross(w, _matvec(ti, w))
     rhs = (tau_gg[0] + tau_mag[0] - gyro[0], tau_gg[1] + tau_mag[1] - gyro[1],
            tau_gg[2] + tau_mag[2] - gyro[2])
-    w_dot = _solve_inertia(model, rhs)
+    inv = model.inverse_inertia
+    w_dot = _matvec(((inv[0, 0], inv[0, 1], inv[0, 2]), (inv[1, 0], inv[1, 1], inv[1, 2]),
+                     (inv[2, 0], inv[2, 1], inv[2, 2])), rhs)
     q_dot = _quat_derivative(q, w)
     hv = _cross(r, v)  # orbit.orbital_rate
-    r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
-    oo_b = _matvec(c_bi, (hv[0] / r2, hv[1] / r2, hv[2] / r2))
+    oo_b = _matvec(c_bi, (hv[0] / rr, hv[1] / rr, hv[2] / rr))
     work_dot = _dot(tau_mag, (w[0] - oo_b[0], w[1] - oo_b[1], w[2] - oo_b[2]))
     return q_dot, w_dot, work_dot
 
@@ -506,10 +413,11 @@ def _advance(model, t, q_arr, w_arr, work, sh, sb, depth, direction, h_prev, dh_
     w = (w_arr[0], w_arr[1], w_arr[2])
     half = 0.5 * dt
     sixth = dt / 6.0
-    r0, v0, be0 = _environment(model, t + 0.0 * dt)
-    for _ in range(n_steps):
-        r1, v1, be1 = _environment(model, t + 0.5 * dt)
-        r2, v2, be2 = _environment(model, t + 1.0 * dt)
+    t0 = t  # simulator.advance: step j's stages at t0 + (2 j + c) dt / 2, c = 0, 1, 2
+    r0, v0, be0 = _environment(model, t0 + 0.0 * half)
+    for j in range(n_steps):
+        r1, v1, be1 = _environment(model, t0 + (2.0 * j + 1.0) * half)
+        r2, v2, be2 = _environment(model, t0 + (2.0 * j + 2.0) * half)
         # the first stage is at the accepted state itself, where B is the committed value
         k1q, k1w, k1e = _derivatives(model, r0, v0, be0, q, w, b)
         qs, ws = _axpy4(q, half, k1q), _axpy3(w, half, k1w)
@@ -545,7 +453,7 @@ def _advance(model, t, q_arr, w_arr, work, sh, sb, depth, direction, h_prev, dh_
                 b[i], depth[i], direction[i], dh_prev[i], h_prev[i] = bn, dn, sn, dhn, h
                 overflow_count[i] += ov
                 beyond_tip_count[i] += rs
-        t = t + dt
+        t = (t0 + j * dt) + dt
         r0, v0, be0 = r2, v2, be2  # the environment at t + dt is the next step's at t
     for i in range(4):
         q_arr[i] = q[i]
@@ -602,11 +510,12 @@ def run_batch(prepared_batch, n_steps):
     t, work = st.t.copy(), st.work.copy()
     # numba cannot pass a tuple into a parfor body (parfor_lowering fails on it): the model goes
     # in as its fields and is rebuilt inside the loop
-    (orbit, igrf_epochs, igrf_g1, igrf_g1_rate, consts, inertia_lu, inertia_piv, inertia_recip,
-     inertia, residual_moment, rod_axes, rod_moment_per_gauss, coefficients, tip, dt, flags) = model
+    (orbit, node_axes, gmst, moment, moment_rate, knot_times, knot_changes, consts,
+     inverse_inertia, inertia, residual_moment, rod_axes, rod_moment_per_gauss, coefficients, tip,
+     dt, flags) = model
     for m in prange(q.shape[0]):
-        mdl = Model(orbit, igrf_epochs, igrf_g1, igrf_g1_rate, consts, inertia_lu, inertia_piv,
-                    inertia_recip, inertia, residual_moment, rod_axes, rod_moment_per_gauss,
+        mdl = Model(orbit, node_axes, gmst, moment, moment_rate, knot_times, knot_changes, consts,
+                    inverse_inertia, inertia, residual_moment, rod_axes, rod_moment_per_gauss,
                     coefficients, tip, dt, flags)
         tm, wm = _advance(mdl, t[m], q[m], w[m], work[m], sh[m], sb[m], depth[m], direction[m],
                           h_prev[m], dh_prev[m], b[m], ovf[m], bey[m], n_steps)
@@ -617,27 +526,6 @@ def run_batch(prepared_batch, n_steps):
 
 # ------------------------------------------------------------------------------------------------
 # conversion from hystjax
-
-
-def _lu3(a):
-    """LU with partial pivoting of a 3x3 matrix (LAPACK getrf: pivot = first largest |a| in the
-    column, multipliers scaled by the pivot's reciprocal). Returns (lu, piv, 1 / diag(U))."""
-    lu = np.array(a, dtype=np.float64)
-    piv = np.zeros(3, np.int64)
-    for j in range(3):
-        p = j + int(np.argmax(np.abs(lu[j:, j])))
-        piv[j] = p
-        if p != j:
-            lu[[j, p]] = lu[[p, j]]
-        if lu[j, j] == 0.0:
-            raise ValueError("the inertia tensor is singular")
-        recip = 1.0 / lu[j, j]
-        for i in range(j + 1, 3):
-            lu[i, j] = lu[i, j] * recip
-        for i in range(j + 1, 3):
-            for k in range(j + 1, 3):
-                lu[i, k] = lu[i, k] - lu[i, j] * lu[j, k]
-    return lu, piv, 1.0 / np.diag(lu).copy()
 
 
 def _f64(x):
@@ -651,6 +539,7 @@ def _i64(x):
 def _model(params, config) -> Model:
     import jax
 
+    from hystjax import environment as env_mod
     from hystjax import geomag, hysteresis, simulator
     from hystjax import orbit as orbit_mod
 
@@ -662,28 +551,20 @@ def _model(params, config) -> Model:
     sc, o = params.spacecraft, params.orbit
     if np.ndim(sc.inertia) != 2 or np.ndim(o.semi_major_axis) != 0 or np.ndim(sc.curves.h_tip) != 0:
         raise ValueError("params with batch axes are not mirrored: prepare one parameter set")
-    igrf = geomag.load_igrf()
-    epochs = np.asarray(igrf.epochs, np.float64)
-    g, h = np.asarray(igrf.g, np.float64), np.asarray(igrf.h, np.float64)
-    g_sv, h_sv = np.asarray(igrf.g_sv, np.float64), np.asarray(igrf.h_sv, np.float64)
-    g1 = np.stack([g[:, 1, 1], h[:, 1, 1], g[:, 1, 0]], -1)
-    step = np.diff(epochs)[:, None]
-    rate = np.concatenate([np.diff(g1, axis=0) / step, [[g_sv[1, 1], h_sv[1, 1], g_sv[1, 0]]]])
-    # dipole_moment_ecef's factor and dipole_field_ecef's mu0 / 4 pi, as the project writes them
-    dipole_factor = 4 * np.pi * (geomag.REFERENCE_RADIUS_KM * 1e3) ** 3 / geomag.MU0
-    consts = [orbit_mod.MU_EARTH, dipole_factor, geomag.MU0 / (4 * np.pi), simulator.OE_PER_TESLA,
-              hysteresis._ROUNDING_ULPS * np.finfo(np.float64).eps, orbit_mod.DAYS_PER_JULIAN_YEAR]
+    plan = env_mod.plan(o, "dipole")  # what environment.at evaluates, as numpy numbers
+    consts = [orbit_mod.MU_EARTH, geomag.MU0 / (4 * np.pi), simulator.OE_PER_TESLA,
+              hysteresis._ROUNDING_ULPS * np.finfo(np.float64).eps, env_mod.GMST_RATE]
     inertia = _f64(sc.inertia)
-    lu, piv, recip = _lu3(inertia)
-    orbit = [o.semi_major_axis, o.eccentricity, o.inclination, o.raan, o.raan_rate, o.arg_perigee,
-             o.mean_anomaly, o.epoch]
+    orbit = [plan.semi_major_axis, plan.eccentricity, plan.mean_motion, plan.root,
+             plan.mean_anomaly, plan.raan, plan.raan_rate]
     flags = [int(bool(config.gravity_gradient)), int(bool(config.magnetic)),
              int(config.rod_update == "stage"), orbit_mod._KEPLER_ITERATIONS]
     return Model(
-        orbit=_f64([float(x) for x in orbit]), igrf_epochs=_f64(epochs), igrf_g1=_f64(g1),
-        igrf_g1_rate=_f64(rate), consts=_f64(consts), inertia_lu=_f64(lu), inertia_piv=_i64(piv),
-        inertia_recip=_f64(recip), inertia=inertia, residual_moment=_f64(sc.residual_moment),
-        rod_axes=_f64(sc.rod_axes).reshape(-1, 3),
+        orbit=_f64([float(x) for x in orbit]), node_axes=_f64([plan.p_node, plan.q_node]),
+        gmst=_f64([plan.gmst]), moment=_f64(plan.moment), moment_rate=_f64(plan.moment_rate),
+        knot_times=_f64(plan.knot_times), knot_changes=_f64(plan.knot_rate_changes),
+        consts=_f64(consts), inverse_inertia=_f64(np.linalg.inv(inertia)), inertia=inertia,
+        residual_moment=_f64(sc.residual_moment), rod_axes=_f64(sc.rod_axes).reshape(-1, 3),
         rod_moment_per_gauss=_f64(sc.rod_moment_per_gauss),
         coefficients=_f64(sc.curves.coefficients), tip=_f64([sc.curves.h_tip, sc.curves.b_tip]),
         dt=float(config.dt), flags=_i64(flags),

@@ -12,8 +12,8 @@ accepted ("good") integration step with a new field H, following eqs. (48)-(76):
 2. On a reversal, flip s (eq. 53) and push the previous step's (H, B) as the new beginning point
    (eqs. 58-61). Rule 2 of section 4.2.1: the new curve heads for the last prior reversal point.
 3. Reversal or not, pop two entries while s (H - H_c[J-1]) >= 0, eqs. (62)-(68) (rule 3: return-
-   point memory). The report's sequential loop is done here as one vectorised search over the
-   stack, so the update is reverse-differentiable (no ``lax.while_loop``).
+   point memory), as the report's sequential loop over the end point's position; only integers
+   pass through it, so the update stays reverse-differentiable.
 4. Derive the present curve from its two end points and evaluate it, eqs. (69)-(76): the lower
    and upper reference curves are chosen by the beginning flux density (eq. 70); the
    interpolation coefficient is computed at the beginning (eq. 72) and at the end (eq. 73) and
@@ -56,6 +56,7 @@ Units: H in oersted (Oe), B in gauss (G), as in the report and in :class:`Refere
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -152,10 +153,11 @@ def interpolation_pair(curves: ReferenceCurves, h_begin, b_begin, h_end, b_end, 
     # eq. (70): G_IC = a0[IC] - s B_begin for IC = 1..K-1; the first positive one is the upper
     # interpolation curve. Positive already at IC = 1: the beginning lies below the major loop
     # (text after eq. 71): curves 1 and 2 with coefficient 0. None positive: IC = K.
-    positive = (a0[: K - 1] - sb_begin) > 0
-    any_positive = jnp.any(positive)
-    upper = jnp.where(any_positive, jnp.argmax(positive), K - 1)
-    below_major = any_positive & (upper == 0)
+    # Written as K - 1 selects rather than argmax: elementwise, so it fuses with its neighbours.
+    upper = jnp.asarray(K - 1, jnp.int32)
+    for ic in range(K - 2, -1, -1):
+        upper = jnp.where(a0[ic] - sb_begin > 0, ic, upper)
+    below_major = upper == 0
     upper = jnp.where(below_major, 1, upper)
     lower = upper - 1
     # eq. (72): interpolation coefficient at the beginning point.
@@ -262,16 +264,37 @@ def init_rod(
     )
 
 
-def update_rod(curves: ReferenceCurves, state: RodState, h) -> RodState:
-    """Advance one rod by one accepted integration step to the new field ``h`` (Oe), eqs.
-    (48)-(76) of section 4.2.3.2 with the policies in the module docstring.
+class _Decision(NamedTuple):
+    """What an accepted step to a new field decides (eqs. 48-68), before the history is written:
+    the reversal and direction, the push, the pops, and the present curve's end points."""
 
-    Pure and traceable: no Python control flow on traced values, so it runs under ``jit``,
-    ``vmap`` and ``lax.scan`` and is differentiable (forward and reverse) with respect to the
-    table, the tip values and the field. Returns the new state; its ``b`` is the flux density (G).
+    reversal: jax.Array  # bool: eqs. (48)-(52)
+    direction: jax.Array  # s after the step, eq. (53)
+    dh_present: jax.Array  # Oe, eq. (52)
+    overflow: jax.Array  # bool: a push into a full stack (overflow policy)
+    push_at: jax.Array  # int32: position the push writes (entry J+1, or J-1 on overflow)
+    h_push: jax.Array  # Oe: the pushed beginning point (the previous field, clipped to the tips)
+    depth: jax.Array  # int32: J after the push and the pops
+    reset: jax.Array  # bool: the pops would go below entry 2 (beyond-tip policy)
+    h_begin: jax.Array  # Oe, entry J after the step
+    b_begin: jax.Array  # G
+    h_end: jax.Array  # Oe, entry J-1 after the step
+    b_end: jax.Array  # G
+
+
+def _decide(curves: ReferenceCurves, state: RodState, h) -> _Decision:
+    """Eqs. (48)-(68) with the policies of the module docstring, reading the stack only.
+
+    The pushed entry (the previous step's point) is never an end point, and every end point the
+    pops can reach lies below the push, so the decision reads the stack as it was before the
+    step and the push is written afterwards (:func:`update_rod`). The pops of eqs. (62)-(68)
+    are the report's loop: a ``lax.while_loop`` over the integer position of the end point,
+    which in the common case (the field does not pass the present end point) tests one entry
+    and stops. Only integers leave the loop and the entries it compares are read through
+    ``stop_gradient``, so the update stays reverse-differentiable: the float results are
+    gathered from the stack at the positions it found.
     """
     cap = state.capacity
-    pos = jnp.arange(cap)
     h = jnp.asarray(h, state.h_prev.dtype)
     # Rounding tolerance of the discrete decisions (see the module docstring): XLA may evaluate
     # the expression that produced h more than once, in different fusions, with and without
@@ -290,37 +313,82 @@ def update_rod(curves: ReferenceCurves, state: RodState, h) -> RodState:
 
     # eqs. (56)-(61), with the overflow policy: forget the innermost reversal pair.
     overflow = reversal & (state.depth >= cap)
-    depth = jnp.where(overflow, state.depth - 2, state.depth)
-    push = reversal & (pos == depth)  # new entry J+1 lives at position J
+    push_at = jnp.where(overflow, state.depth - 2, state.depth)  # new entry J+1 at position J
     h_push = jnp.clip(state.h_prev, -curves.h_tip, curves.h_tip)
-    stack_h = jnp.where(push, h_push, state.stack_h)
-    stack_b = jnp.where(push, state.b, state.stack_b)
-    depth = depth + reversal.astype(jnp.int32)
+    top = push_at - 1 + reversal.astype(jnp.int32)  # position of entry J before the pops
 
-    # eqs. (62)-(68): pop two entries while s (H - H_c[J-1]) >= 0. The sequential loop stops at
-    # the first end point (entries J-1, J-3, ...) that the field does not exceed; find it at once.
-    exceeded = s * (h - stack_h) >= -tol
-    candidate = (pos <= depth - 2) & ((depth - 2 - pos) % 2 == 0) & ~exceeded
-    end_pos = jnp.max(jnp.where(candidate, pos, -1))
-    reset = end_pos < 0  # the pops would go below entry 2: the field is at/beyond the tip
-    depth = jnp.where(reset, 2, end_pos + 2).astype(jnp.int32)
-    reset_h, reset_b = _major_loop_stack(stack_h, stack_b, s, curves)
-    stack_h = jnp.where(reset, reset_h, stack_h)
-    stack_b = jnp.where(reset, reset_b, stack_b)
+    # eqs. (62)-(68): pop two entries while s (H - H_c[J-1]) >= 0, i.e. step the end point's
+    # position down by two while the field exceeds it; below position 0 the field is at or
+    # beyond the tip.
+    stack_h = jax.lax.stop_gradient(state.stack_h)
+    sh, hh, tt = jax.lax.stop_gradient((s, h, tol))
 
-    # eqs. (69)-(76)
-    b = _present_flux_density(curves, stack_h, stack_b, depth, s, h)
-    b = jnp.where(reset, s * curves.b_tip, b)
+    def exceeded(end):
+        return (end >= 0) & (sh * (hh - stack_h[jnp.maximum(end, 0)]) >= -tt)
+
+    end = jax.lax.while_loop(exceeded, lambda end: end - 2, top - 1)
+    reset = end < 0
+    depth = jnp.where(reset, 2, end + 2).astype(jnp.int32)
+    end = jnp.maximum(end, 0)
+    pushed = reversal & (end + 1 == push_at)  # no pops after a push: entry J is the push
+    h_begin = jnp.where(pushed, h_push, state.stack_h[end + 1])
+    b_begin = jnp.where(pushed, state.b, state.stack_b[end + 1])
+    tip_h, tip_b = s * curves.h_tip, s * curves.b_tip
+    return _Decision(
+        reversal=reversal, direction=s, dh_present=dh_present, overflow=overflow,
+        push_at=push_at, h_push=h_push, depth=depth, reset=reset,
+        h_begin=jnp.where(reset, -tip_h, h_begin), b_begin=jnp.where(reset, -tip_b, b_begin),
+        h_end=jnp.where(reset, tip_h, state.stack_h[end]),
+        b_end=jnp.where(reset, tip_b, state.stack_b[end]),
+    )
+
+
+def _flux_density(curves, d: _Decision, h):
+    """B (G) at field h (Oe) on the present curve after decision ``d``, eqs. (69)-(76)."""
+    b = curve_flux_density(curves, d.h_begin, d.b_begin, d.h_end, d.b_end, d.direction, h)
+    return jnp.where(d.reset, d.direction * curves.b_tip, b)
+
+
+def _push(stack, at, value, write):
+    """``stack`` with ``value`` at position ``at`` where ``write`` (``at`` may be one past the
+    end when ``write`` is false). A select over the stack rather than a dynamic update: under
+    ``vmap`` the latter becomes a scatter, which costs more than the whole select."""
+    return jnp.where(write & (jnp.arange(stack.shape[-1]) == at), value, stack)
+
+
+def _reset(stack, write, tip):
+    """``stack`` with entries 1, 2 = ``tip``, ``-tip`` where ``write`` (eqs. 33-36)."""
+    head = jnp.where(write, jnp.stack([tip, -tip]), stack[:2])
+    return jax.lax.dynamic_update_slice_in_dim(stack, head, 0, axis=0)
+
+
+def update_rod(curves: ReferenceCurves, state: RodState, h) -> RodState:
+    """Advance one rod by one accepted integration step to the new field ``h`` (Oe), eqs.
+    (48)-(76) of section 4.2.3.2 with the policies in the module docstring.
+
+    Pure and traceable: no Python control flow on traced values, so it runs under ``jit``,
+    ``vmap`` and ``lax.scan`` and is differentiable (forward and reverse) with respect to the
+    table, the tip values and the field. Returns the new state; its ``b`` is the flux density (G).
+    Its cost does not grow with the stack's capacity: it reads the entries the pops reach and
+    writes at most three.
+    """
+    h = jnp.asarray(h, state.h_prev.dtype)
+    d = _decide(curves, state, h)
+    # the push (eqs. 58-61), then the major loop's entries 1, 2 on a reset (eqs. 33-36)
+    stack_h = _push(state.stack_h, d.push_at, d.h_push, d.reversal)
+    stack_b = _push(state.stack_b, d.push_at, state.b, d.reversal)
+    stack_h = _reset(stack_h, d.reset, d.direction * curves.h_tip)
+    stack_b = _reset(stack_b, d.reset, d.direction * curves.b_tip)
     return RodState(
         stack_h=stack_h,
         stack_b=stack_b,
-        depth=depth,
-        direction=s,
+        depth=d.depth,
+        direction=d.direction,
         h_prev=h,  # eq. (39)
-        dh_prev=dh_present,
-        b=b,
-        overflow_count=state.overflow_count + overflow.astype(jnp.int32),
-        beyond_tip_count=state.beyond_tip_count + reset.astype(jnp.int32),
+        dh_prev=d.dh_present,
+        b=_flux_density(curves, d, h),
+        overflow_count=state.overflow_count + d.overflow.astype(jnp.int32),
+        beyond_tip_count=state.beyond_tip_count + d.reset.astype(jnp.int32),
     )
 
 
@@ -328,4 +396,5 @@ def peek_flux_density(curves: ReferenceCurves, state: RodState, h):
     """Flux density (G) the rod would have if the next accepted step brought the field ``h``
     (Oe), without committing any history. For integrators that evaluate B at intermediate
     stages of a step (the report instead uses the B of the most recent accepted step)."""
-    return update_rod(curves, state, h).b
+    h = jnp.asarray(h, state.h_prev.dtype)
+    return _flux_density(curves, _decide(curves, state, h), h)

@@ -5,8 +5,8 @@ A run of ``N = S x B x k`` accepted steps is laid out as
 
 * ``S`` **segments** (the outer ``lax.scan``), each of
 * ``B`` **blocks** (the inner ``lax.scan``), each of
-* ``k = config.steps_per_save`` **steps** (the innermost ``lax.scan`` over
-  :func:`hystjax.simulator.step`).
+* ``k = config.steps_per_save`` **steps** (the innermost ``lax.scan``,
+  :func:`hystjax.simulator.advance`).
 
 After every block a small **sample** is taken from the state (the absolute body rates, the
 off-vertical angle, or any ``sample(params, config, state)``), and the samples of a segment are
@@ -55,7 +55,7 @@ import jax.flatten_util
 import jax.numpy as jnp
 
 from . import attitude
-from .simulator import SimConfig, SimParams, SimState, environment, step
+from .simulator import SimConfig, SimParams, SimState, advance, environment, prepare
 
 __all__ = [
     "CHECKPOINTS",
@@ -177,9 +177,10 @@ def reduce_segments(
     k, nb = config.steps_per_save, plan.blocks_per_segment
     shapes = jax.eval_shape(lambda s: sample(params, config, s), state)
 
+    prepared = prepare(params, config)
+
     def block(state):
-        state, _ = jax.lax.scan(lambda s, _: (step(params, config, s), None), state, None, length=k)
-        return state
+        return advance(params, config, state, k, prepared=prepared)
 
     if plan.checkpoint != "none":
         block = jax.checkpoint(block, prevent_cse=False)

@@ -12,9 +12,12 @@ that in modern form:
   :class:`~hystjax.hysteresis.RodState` stacked over rods, and the accumulated magnetic work);
 * trainable numbers in :class:`SimParams` (spacecraft and orbit pytrees), static settings in the
   hashable :class:`SimConfig`;
-* :func:`step` (one RK4 step plus the rod commit), :func:`simulate` (nested ``lax.scan``: the
-  inner block of ``steps_per_save`` steps is wrapped in ``jax.checkpoint``, so reverse-mode
-  memory grows with the number of saves, not steps), and :func:`observe` (the outputs).
+* :func:`step` (one RK4 step plus the rod commit), :func:`advance` (a block of steps as one
+  ``lax.scan``, with the run's invariants computed once by :func:`prepare` and the environment
+  of every stage of the block computed at once, before the scan, since it depends on time
+  only), :func:`simulate` (nested ``lax.scan``: each block of ``steps_per_save`` steps is
+  wrapped in ``jax.checkpoint``, so reverse-mode memory grows with the number of saves, not
+  steps), and :func:`observe` (the outputs).
 
 Two rod-coupling variants (``SimConfig.rod_update``):
 
@@ -35,13 +38,15 @@ density B (G), which the hysteresis model uses. In free space H [Oe] = 1e4 x B_e
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from . import attitude, geomag, orbit as orbit_mod
+from . import attitude, vec3
+from . import environment as env_mod
+from . import orbit as orbit_mod
 from .curves import ReferenceCurves
+from .environment import Environment
 from .hysteresis import DEFAULT_CAPACITY, RodState, init_rod, peek_flux_density, update_rod
 
 OE_PER_TESLA = 1.0e4  # free-space field strength in Oe per tesla of flux density
@@ -155,79 +160,89 @@ class SimState:
 _register(SimState)
 
 
-class Environment(NamedTuple):
-    """Orbit and field at one time: position (m) and velocity (m/s) in ECI, the geomagnetic
-    flux density in ECI (T), and the ECI->ECEF rotation."""
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+    """What a step needs that does not change in a run, computed once by :func:`prepare` (outside
+    the integration loop, inside the caller's trace, so gradients flow through it).
 
-    r_eci: jax.Array
-    v_eci: jax.Array
-    b_eci: jax.Array
-    c_ei: jax.Array
+    Attributes:
+        environment: :class:`hystjax.environment.EnvironmentPlan` of the orbit and field.
+        inverse_inertia: (3, 3) inverse of the inertia tensor, 1 / (kg m^2).
+    """
+
+    environment: env_mod.EnvironmentPlan
+    inverse_inertia: jax.Array
+
+
+_register(Prepared)
+
+
+def prepare(params: SimParams, config: SimConfig) -> Prepared:
+    """The run's invariants: the environment plan (:func:`hystjax.environment.plan`) and the
+    inverse inertia tensor."""
+    return Prepared(environment=env_mod.plan(params.orbit, config.field),
+                    inverse_inertia=jnp.linalg.inv(params.spacecraft.inertia))
 
 
 def environment(params: SimParams, config: SimConfig, t) -> Environment:
     """Position, velocity and geomagnetic field (ECI, SI) at time t (s after the epoch)."""
-    orbit = params.orbit
-    r, v = orbit_mod.state_eci(orbit, t)
-    c_ei = orbit_mod.eci_to_ecef_matrix(orbit, t)
-    r_ecef_km = (c_ei @ r) * 1e-3
-    year = orbit_mod.decimal_year(orbit.epoch + t / 86400.0)
-    field_fn = geomag.dipole_field_ecef if config.field == "dipole" else geomag.igrf_field_ecef
-    b_ecef_nt = field_fn(r_ecef_km, year)
-    return Environment(r, v, c_ei.T @ b_ecef_nt * 1e-9, c_ei)
+    return env_mod.at(env_mod.plan(params.orbit, config.field), t)
 
 
 def rod_fields_oe(spacecraft: Spacecraft, b_body_t):
     """Applied field along each rod, Oe, from the body-frame flux density (T)."""
-    return OE_PER_TESLA * (spacecraft.rod_axes @ b_body_t)
+    return OE_PER_TESLA * vec3.matvec(spacecraft.rod_axes, b_body_t)
 
 
 def _torques(params, config, env, q, omega, rod_b_g):
     sc = params.spacecraft
     c_bi = attitude.dcm(q)
-    b_body = c_bi @ env.b_eci
-    r_norm = jnp.linalg.norm(env.r_eci)
-    r_hat_b = c_bi @ (env.r_eci / r_norm)
-    inertia = sc.inertia
+    b_body = vec3.matvec(c_bi, env.b_eci)
+    rr = vec3.dot(env.r_eci, env.r_eci)
+    r_norm = jnp.sqrt(rr)
+    r_hat_b = vec3.matvec(c_bi, env.r_eci) / r_norm
     zero = jnp.zeros(3, dtype=omega.dtype)
-    tau_gg = 3.0 * orbit_mod.MU_EARTH / r_norm**3 * jnp.cross(r_hat_b, inertia @ r_hat_b)
-    moment = sc.residual_moment + (sc.rod_moment_per_gauss * rod_b_g) @ sc.rod_axes
-    tau_mag = jnp.cross(moment, b_body)
+    tau_gg = 3.0 * orbit_mod.MU_EARTH / (rr * r_norm) * vec3.cross(r_hat_b, vec3.matvec(sc.inertia, r_hat_b))
+    moment = sc.residual_moment + vec3.vecmat(sc.rod_moment_per_gauss * rod_b_g, sc.rod_axes)
+    tau_mag = vec3.cross(moment, b_body)
     tau_gg = tau_gg if config.gravity_gradient else zero
     tau_mag = tau_mag if config.magnetic else zero
     return tau_gg, tau_mag, b_body, c_bi
 
 
-def _derivatives(params, config, env, q, omega, rod_b_g):
+def _derivatives(params, config, env, q, omega, rod_b_g, inverse_inertia=None):
     inertia = params.spacecraft.inertia
+    if inverse_inertia is None:
+        inverse_inertia = jnp.linalg.inv(inertia)
     tau_gg, tau_mag, _, c_bi = _torques(params, config, env, q, omega, rod_b_g)
-    omega_dot = jnp.linalg.solve(inertia, tau_gg + tau_mag - jnp.cross(omega, inertia @ omega))
+    gyro = vec3.cross(omega, vec3.matvec(inertia, omega))
+    omega_dot = vec3.matvec(inverse_inertia, tau_gg + tau_mag - gyro)
     q_dot = attitude.quat_derivative(q, omega)
-    omega_orbit_b = c_bi @ orbit_mod.orbital_rate(env.r_eci, env.v_eci)
-    work_dot = jnp.dot(tau_mag, omega - omega_orbit_b)
+    h = vec3.cross(env.r_eci, env.v_eci)
+    omega_orbit_b = vec3.matvec(c_bi, h / vec3.dot(env.r_eci, env.r_eci))  # orbit.orbital_rate
+    work_dot = vec3.dot(tau_mag, omega - omega_orbit_b)
     return q_dot, omega_dot, work_dot
 
 
 def _stage_rod_b(params, config, env, q, rods):
     if config.rod_update == "report" or not config.magnetic:
         return rods.b
-    b_body = attitude.dcm(q) @ env.b_eci
+    b_body = vec3.matvec(attitude.dcm(q), env.b_eci)
     h = rod_fields_oe(params.spacecraft, b_body)
     curves = params.spacecraft.curves
     return jax.vmap(peek_flux_density, in_axes=(None, 0, 0))(curves, rods, h)
 
 
-def step(params: SimParams, config: SimConfig, state: SimState) -> SimState:
-    """One accepted RK4 step of length ``config.dt``, then the rod histories are committed at the
-    new field (section 4.2.3.2: the curve-tracing logic runs at accepted steps only)."""
+def _advance_one(params, config, prepared, state, t, envs):
+    """One RK4 step from ``state`` at time ``t`` (s) with the environment at t, t + dt/2 and
+    t + dt given, then the rod commit (see :func:`step`)."""
     dt = config.dt
-    t = state.t
-    envs = [environment(params, config, t + c * dt) for c in (0.0, 0.5, 1.0)]
+    inv = prepared.inverse_inertia
 
     def f(env, q, omega, first=False):
         # the first stage is at the accepted state itself, where B is the committed value
         rod_b = state.rods.b if first else _stage_rod_b(params, config, env, q, state.rods)
-        return _derivatives(params, config, env, q, omega, rod_b)
+        return _derivatives(params, config, env, q, omega, rod_b, inv)
 
     q0, w0 = state.q, state.omega
     k1 = f(envs[0], q0, w0, first=True)
@@ -235,14 +250,74 @@ def step(params: SimParams, config: SimConfig, state: SimState) -> SimState:
     k3 = f(envs[1], q0 + 0.5 * dt * k2[0], w0 + 0.5 * dt * k2[1])
     k4 = f(envs[2], q0 + dt * k3[0], w0 + dt * k3[1])
     comb = lambda i: (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) * (dt / 6.0)  # noqa: E731
-    q1 = attitude.quat_normalize(q0 + comb(0))
+    q1 = q0 + comb(0)
+    q1 = q1 / jnp.sqrt(jnp.sum(q1 * q1))
     w1 = w0 + comb(1)
     work = state.work + comb(2)
     rods = state.rods
     if config.magnetic:
-        h1 = rod_fields_oe(params.spacecraft, attitude.dcm(q1) @ envs[2].b_eci)
+        h1 = rod_fields_oe(params.spacecraft, vec3.matvec(attitude.dcm(q1), envs[2].b_eci))
         rods = jax.vmap(update_rod, in_axes=(None, 0, 0))(params.spacecraft.curves, rods, h1)
     return SimState(t=t + dt, q=q1, omega=w1, rods=rods, work=work)
+
+
+def step(params: SimParams, config: SimConfig, state: SimState, prepared: Prepared | None = None
+         ) -> SimState:
+    """One accepted RK4 step of length ``config.dt``, then the rod histories are committed at the
+    new field (section 4.2.3.2: the curve-tracing logic runs at accepted steps only).
+
+    ``prepared``: the run's invariants from :func:`prepare`; computed here when not given.
+    A loop of steps should call :func:`advance`, which computes them once and the environment
+    of all its steps at once.
+    """
+    if prepared is None:
+        prepared = prepare(params, config)
+    t = state.t
+    envs = [env_mod.at(prepared.environment, t + c * config.dt) for c in (0.0, 0.5, 1.0)]
+    return _advance_one(params, config, prepared, state, t, envs)
+
+
+def advance(params: SimParams, config: SimConfig, state: SimState, num_steps: int, *,
+            prepared: Prepared | None = None, num_valid=None, first_step=0, clock=None
+            ) -> SimState:
+    """``num_steps`` (static) steps of :func:`step` from ``state``, as one ``lax.scan``.
+
+    The environment depends on time only, so it is computed for every stage of the block first,
+    as one vectorised evaluation at the 2 ``num_steps`` + 1 times t0, t0 + dt/2, ..., t0 +
+    num_steps dt; the scan's body is then the attitude and rod arithmetic alone. The results are
+    those of repeated :func:`step` calls, except that step j's time is t0 + j dt rather than a
+    running sum of dt (the same number wherever dt and t0 are multiples of a power of two).
+
+    Args:
+        prepared: the run's invariants (:func:`prepare`); computed here when not given.
+        num_valid: optional (may be traced): only steps with ``first_step + j < num_valid``
+            advance the state; later ones repeat it.
+        first_step: index of this block's first step in the run (may be traced), for
+            ``num_valid``.
+        clock: optional time t0 (s) to use instead of ``state.t``. A vmapped sweep whose
+            members share the orbit and start together passes the block's time as an
+            unbatched number, so the environment is computed once for all members.
+    """
+    if prepared is None:
+        prepared = prepare(params, config)
+    dt = config.dt
+    t0 = state.t if clock is None else jnp.asarray(clock, state.t.dtype)
+    offsets = jnp.arange(2 * num_steps + 1, dtype=state.t.dtype) * (0.5 * dt)
+    env = env_mod.at(prepared.environment, t0 + offsets)
+    envs = [jax.tree_util.tree_map(lambda a: a[0:-1:2], env),
+            jax.tree_util.tree_map(lambda a: a[1::2], env),
+            jax.tree_util.tree_map(lambda a: a[2::2], env)]
+
+    def one(s, xs):
+        j, e0, e1, e2 = xs
+        new = _advance_one(params, config, prepared, s, t0 + j * dt, (e0, e1, e2))
+        if num_valid is not None:
+            keep = first_step + j < num_valid
+            new = jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b), new, s)
+        return new, None
+
+    state, _ = jax.lax.scan(one, state, (jnp.arange(num_steps), *envs))
+    return state
 
 
 def initial_state(
@@ -363,7 +438,8 @@ OUTPUT_UNITS = {
 }
 
 
-def simulate(params: SimParams, config: SimConfig, state: SimState, num_saves: int, num_valid=None):
+def simulate(params: SimParams, config: SimConfig, state: SimState, num_saves: int, num_valid=None,
+             *, start_time=None):
     """Run ``num_saves * config.steps_per_save`` steps from ``state``.
 
     Returns ``(final_state, observations)``; each observation array has a leading axis of
@@ -375,20 +451,20 @@ def simulate(params: SimParams, config: SimConfig, state: SimState, num_saves: i
     state; later ones repeat it. A driver runs chunks of one compiled length this way and ends a
     run on any step, not only at the end of a block: the observation of a block that is cut
     short is the state after its last valid step.
+
+    ``start_time`` (optional, s): the time of ``state``, given as a number outside the state.
+    Members of a vmapped batch that start at the same time and share the orbit pass it
+    unbatched; the environment (a function of time only) is then computed once per block for
+    all of them instead of once per member (see :func:`advance`'s ``clock``).
     """
     k = config.steps_per_save
+    prepared = prepare(params, config)
 
     @jax.checkpoint
     def block(state, i):
-        def one(s, j):
-            new = step(params, config, s)
-            if num_valid is not None:
-                keep = i * k + j < num_valid
-                new = jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b), new, s)
-            return new, None
-
-        state, _ = jax.lax.scan(one, state, jnp.arange(k))
-        return state
+        clock = None if start_time is None else start_time + (i * k) * config.dt
+        return advance(params, config, state, k, prepared=prepared, num_valid=num_valid,
+                       first_step=i * k, clock=clock)
 
     def outer(state, i):
         new = block(state, i)

@@ -568,12 +568,15 @@ default_metric = presets.metric
 @dataclasses.dataclass(frozen=True)
 class _Static:
     """Hashable settings of the compiled member program: ``orbits`` whole orbits of
-    ``blocks_per_orbit`` blocks, then ``tail_blocks`` (< ``blocks_per_orbit``) more."""
+    ``blocks_per_orbit`` blocks, then ``tail_blocks`` (< ``blocks_per_orbit``) more.
+    ``shared_orbit``: the members' orbit (epoch included) is the base's, so every member's
+    environment is the same function of time and is computed once per block for all of them."""
 
     config: SimConfig
     orbits: int
     blocks_per_orbit: int
     tail_blocks: int = 0
+    shared_orbit: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -635,7 +638,8 @@ def prepare(spec: SweepSpec) -> Setup:
     f = lambda x: jnp.asarray(np.float64(x))
     base = Base(params, f(period), f(spec.angle_threshold_deg), f(spec.rate_threshold_deg_s))
     total = max(blocks, math.floor(spec.orbits * blocks + 0.5))
-    return Setup(base, _Static(config, total // blocks, blocks, total % blocks), initial)
+    shared = "epoch_offset_days" not in spec.vary
+    return Setup(base, _Static(config, total // blocks, blocks, total % blocks, shared), initial)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -774,8 +778,9 @@ def draw(spec: SweepSpec, members) -> Draws:
 # One member, reduced on the fly
 
 
-def member_params(base: SimParams, d: Draws) -> SimParams:
-    """The member's parameters: the base with its inertia, rod, residual and epoch draws."""
+def member_params(base: SimParams, d: Draws, *, shared_orbit: bool = False) -> SimParams:
+    """The member's parameters: the base with its inertia, rod, residual and epoch draws (the
+    base's orbit itself with ``shared_orbit``, when the epoch is not drawn)."""
     sc = base.spacecraft
     root = jnp.sqrt(d.inertia_scale)
     spacecraft = dataclasses.replace(
@@ -784,7 +789,9 @@ def member_params(base: SimParams, d: Draws) -> SimParams:
         rod_moment_per_gauss=sc.rod_moment_per_gauss * d.rod_moment_scale,
         residual_moment=d.residual_moment_A_m2,
     )
-    orbit = dataclasses.replace(base.orbit, epoch=base.orbit.epoch + d.epoch_offset_days)
+    orbit = base.orbit
+    if not shared_orbit:
+        orbit = dataclasses.replace(orbit, epoch=orbit.epoch + d.epoch_offset_days)
     return SimParams(spacecraft=spacecraft, orbit=orbit)
 
 
@@ -820,19 +827,18 @@ def simulate_member(base: Base, static: _Static, d: Draws) -> dict:
     samples feed the settling tests, the stack depth and the health counters; the per-orbit
     envelopes and the ``final_*`` results cover the whole orbits only."""
     config = static.config
-    params = member_params(base.params, d)
+    params = member_params(base.params, d, shared_orbit=static.shared_orbit)
     state = member_initial_state(params, config, d)
     period, thr_a, thr_r = base.period_s, base.angle_threshold_deg, base.rate_threshold_deg_s
 
+    prepared = simulator.prepare(params, config)
+    k = config.steps_per_save
+
     @jax.checkpoint
-    def block(s):
-        s, _ = jax.lax.scan(
-            lambda c, _: (simulator.step(params, config, c), None),
-            s,
-            None,
-            length=config.steps_per_save,
-        )
-        return s
+    def block(s, i):
+        # with a shared orbit, the block's time from its index: one number for all members
+        clock = i * (k * config.dt) if static.shared_orbit else None
+        return simulator.advance(params, config, s, k, prepared=prepared, clock=clock)
 
     def sample(s):
         rate, axes = _rate_deg_s(s)
@@ -860,19 +866,20 @@ def simulate_member(base: Base, static: _Static, d: Draws) -> dict:
     acc0 = absorb(acc0, state)  # the initial sample belongs to the first orbit
 
     def one_block(c, _):
-        s, acc = c
-        s = block(s)
-        return (s, absorb(acc, s)), None
+        s, acc, i = c
+        s = block(s, i)
+        return (s, absorb(acc, s), i + 1), None
 
     def one_orbit(carry, _):
-        (s, acc), _ = jax.lax.scan(one_block, carry, None, length=static.blocks_per_orbit)
+        (s, acc, i), _ = jax.lax.scan(one_block, carry, None, length=static.blocks_per_orbit)
         emitted = (acc["max_ang"], acc["min_ang"], acc["max_rate"], acc["max_axes"])
-        return (s, dict(acc, **fresh)), emitted
+        return (s, dict(acc, **fresh), i), emitted
 
+    block0 = jnp.zeros((), jnp.int32)
     whole, (env_max, env_min, env_rate, env_axes) = jax.lax.scan(
-        one_orbit, (state, acc0), None, length=static.orbits
+        one_orbit, (state, acc0, block0), None, length=static.orbits
     )
-    (final, acc), _ = jax.lax.scan(one_block, whole, None, length=static.tail_blocks)
+    (final, acc, _), _ = jax.lax.scan(one_block, whole, None, length=static.tail_blocks)
     finite = jnp.all(
         jnp.stack(
             [

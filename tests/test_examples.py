@@ -15,7 +15,10 @@ EXAMPLES = ROOT / "examples"
 
 def test_example_table_is_the_synthetic_test_table(curves):
     doc = hystjax.read_curves_file(EXAMPLES / "synthetic-curves.json")
-    np.testing.assert_allclose(doc.curves.coefficients, curves.coefficients, rtol=1e-14)
+    # The fixture refits the table: its least-squares solve rounds differently on different
+    # CPUs and BLAS kernels (3.0e-13 relative measured on an AMD EPYC against the file written
+    # on another machine), far below any drift of the data or the fit (1e-3 and more).
+    np.testing.assert_allclose(doc.curves.coefficients, curves.coefficients, rtol=1e-11)
     assert float(doc.curves.h_tip) == float(curves.h_tip)
     assert "SYNTHETIC" in doc.provenance
     assert hystjax.check_curves(doc.curves) == []

@@ -25,7 +25,15 @@ def test_embedded_tables_are_what_the_fitting_tools_make():
     for name, make in defaults.EMBEDDED.items():
         fresh, provenance = make()
         shipped = presets.embedded_curves_file(name)
-        np.testing.assert_allclose(shipped.curves.coefficients, fresh.coefficients, rtol=1e-9, atol=1e-9)
+        # The curves' values over their range, not the raw coefficients: a degree-7 fit's
+        # coefficients cancel each other, so the least-squares solve's rounding (which differs
+        # between CPUs and BLAS kernels: 1.7e-9 relative in one coefficient on an AMD EPYC)
+        # moves them far more than the curves (1e-8 G; tolerance 1e-9 B_tip, or 1e-9 relative
+        # where a curve runs far beyond B_tip past its usable range).
+        x = np.linspace(0.0, 2.0 * float(fresh.h_tip), 401)
+        values = lambda c: np.asarray(hystjax.curves.polyval(c[:, None, :], x[None, :]))  # noqa: E731
+        np.testing.assert_allclose(values(shipped.curves.coefficients), values(fresh.coefficients),
+                                   rtol=1e-9, atol=1e-9 * float(fresh.b_tip))
         assert float(shipped.curves.h_tip) == pytest.approx(float(fresh.h_tip), rel=1e-12)
         assert float(shipped.curves.b_tip) == pytest.approx(float(fresh.b_tip), rel=1e-12)
         assert shipped.provenance == provenance and "SYNTHETIC" in provenance

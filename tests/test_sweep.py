@@ -357,6 +357,21 @@ def test_two_processes_through_jax_distributed_give_the_same_numbers(reference, 
     assert_same(multi.members, reference.members)
 
 
+def test_members_sharing_the_orbit_compute_it_once_and_get_their_own_runs():
+    """Without drawn epochs the sweep takes every member's environment from the base orbit at
+    the block's time, one number for all of them (``_Static.shared_orbit``); the program that
+    gives each member its own orbit and reads its own time from its state gives the same
+    results on the same draws, to rounding (the two programs round the block times and fuse the
+    arithmetic differently)."""
+    s = spec()
+    setup = sweep.prepare(s)
+    assert setup.static.shared_orbit and not sweep.prepare(
+        spec(vary={**VARY, "epoch_offset_days": "uniform(0, 365)"})).static.shared_orbit
+    d = sweep.draw(s, [0, 1, 2])
+    own = setup._replace(static=dataclasses.replace(setup.static, shared_orbit=False))
+    assert_same(sweep.run_members(setup, d, batch=6), sweep.run_members(own, d, batch=6), rtol=1e-8)
+
+
 # ------------------------------------------------------------------------------------------------
 # physics of single releases
 

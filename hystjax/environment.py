@@ -1,0 +1,226 @@
+"""The environment along the orbit (position, velocity, geomagnetic field, Earth rotation) with
+what does not change in a run computed once.
+
+:func:`plan` takes the orbit's elements and the field model and computes, once per run, every
+quantity of :func:`hystjax.orbit.state_eci`, :func:`hystjax.orbit.eci_to_ecef_matrix` and the
+field models that does not depend on time: the perifocal axes in the node frame, the Greenwich
+sidereal angle at the epoch, and, for the dipole, the IGRF degree-1 coefficients at the epoch
+with their rate and the epochs where the rate changes. :func:`at` then evaluates the
+environment at any time with only the time-dependent arithmetic. Both are pure JAX and
+differentiable with respect to every orbital element, the epoch included, because the plan is
+computed inside the caller's traced function (outside its integration loop).
+
+The numbers are those of the orbit and field modules (the same formulas, rearranged):
+
+* orbit: Kepler's equation by the same fixed number of Newton iterations as
+  :func:`hystjax.orbit.state_eci`; the rotation R3(-raan) R1(-i) R3(-argp) is split into the
+  constant R1(-i) R3(-argp), applied to the perifocal axes once, and R3(-raan(t));
+* Earth rotation: the sidereal angle of :func:`hystjax.orbit.gmst_rad` is linear in time, so it
+  is its value at the epoch plus 360.98564736629 deg/day times t. This is also more exact: the
+  1982 expression evaluated at each time loses one ulp of a number of order 1e6 degrees at old
+  epochs (1.6e-11 rad at 1964);
+* dipole: IGRF's Gauss coefficients are piecewise linear in time
+  (:func:`hystjax.geomag.igrf_coefficients`), so the dipole moment is its value at the epoch,
+  plus its rate there times t, plus, at each later IGRF epoch, the change of rate times the
+  time since that epoch (zero before it). The field is then
+  :func:`hystjax.geomag.dipole_field_ecef` with the moment turned into ECI, which is the same
+  field turned afterwards;
+* "igrf": :func:`hystjax.geomag.igrf_field_ecef` at the Earth-fixed position, turned to ECI.
+
+Units: SI (s, m, m/s, rad, T), epochs in days since J2000.0 as in :mod:`hystjax.orbit`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import geomag, vec3
+from . import orbit as orbit_mod
+from .orbit import Orbit
+
+SECONDS_PER_DAY = 86400.0
+#: Greenwich sidereal angle rate of :func:`hystjax.orbit.gmst_rad`, rad/s.
+GMST_RATE = float(np.deg2rad(360.98564736629)) / SECONDS_PER_DAY
+#: Seconds per Julian year, the time unit of the IGRF coefficients' rates.
+SECONDS_PER_YEAR = orbit_mod.DAYS_PER_JULIAN_YEAR * SECONDS_PER_DAY
+FIELDS = ("dipole", "igrf")
+
+
+class Environment(NamedTuple):
+    """Orbit and field at one time: position (m) and velocity (m/s) in ECI, the geomagnetic
+    flux density in ECI (T), and the ECI->ECEF rotation matrix."""
+
+    r_eci: jax.Array
+    v_eci: jax.Array
+    b_eci: jax.Array
+    c_ei: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvironmentPlan:
+    """What :func:`at` needs, computed once by :func:`plan`; all array fields follow the orbit's
+    leading axes.
+
+    Attributes:
+        semi_major_axis: m.
+        eccentricity: dimensionless.
+        mean_motion: rad/s.
+        root: sqrt(1 - e^2), dimensionless.
+        mean_anomaly: at the epoch, rad.
+        raan: right ascension of the ascending node at the epoch, rad.
+        raan_rate: rad/s.
+        p_node, q_node: (3,) the perifocal x (to perigee) and y axes in the node frame
+            (R1(-i) R3(-argp) applied to them), dimensionless.
+        gmst: Greenwich sidereal angle at the epoch, rad.
+        year: decimal year of the epoch, years.
+        moment: (3,) dipole moment at the epoch, Earth-fixed, A m^2 (dipole field).
+        moment_rate: (3,) its rate at the epoch, A m^2/s.
+        knot_times: (E,) time of each IGRF epoch after this one, s after the epoch (a large
+            number for the epochs before it, whose changes of rate are zero).
+        knot_rate_changes: (E, 3) the change of the moment's rate there, A m^2/s.
+        field: "dipole" or "igrf" (static).
+    """
+
+    semi_major_axis: jax.Array
+    eccentricity: jax.Array
+    mean_motion: jax.Array
+    root: jax.Array
+    mean_anomaly: jax.Array
+    raan: jax.Array
+    raan_rate: jax.Array
+    p_node: jax.Array
+    q_node: jax.Array
+    gmst: jax.Array
+    year: jax.Array
+    moment: jax.Array
+    moment_rate: jax.Array
+    knot_times: jax.Array
+    knot_rate_changes: jax.Array
+    field: str = "dipole"
+
+
+jax.tree_util.register_dataclass(
+    EnvironmentPlan,
+    data_fields=[f.name for f in dataclasses.fields(EnvironmentPlan) if f.name != "field"],
+    meta_fields=["field"],
+)
+
+
+def _dipole_coefficients():
+    """IGRF epochs (E,) in years, the degree-1 coefficients (g11, h11, g10) at each (E, 3), nT,
+    and their rate after each (E, 3), nT/yr (the last: the secular variation)."""
+    c = geomag.load_igrf()
+    pick = lambda g, h: jnp.stack([g[..., 1, 1], h[..., 1, 1], g[..., 1, 0]], axis=-1)
+    values = pick(c.g, c.h)
+    rates = jnp.concatenate([jnp.diff(values, axis=0) / jnp.diff(c.epochs)[:, None],
+                             pick(c.g_sv, c.h_sv)[None]])
+    return c.epochs, values, rates
+
+
+def plan(orbit: Orbit, field: str = "dipole") -> EnvironmentPlan:
+    """The time-independent part of the environment of ``orbit`` (see the module docstring).
+
+    Args:
+        orbit: the orbital elements (SI, epoch in days since J2000.0).
+        field: "dipole" (IGRF's tilted centred dipole) or "igrf" (IGRF-14 to degree 13).
+    """
+    if field not in FIELDS:
+        raise ValueError(f"field must be 'dipole' or 'igrf', got {field!r}")
+    e = orbit.eccentricity
+    rot = orbit_mod._rot1(-orbit.inclination) @ orbit_mod._rot3(-orbit.arg_perigee)
+    year = orbit_mod.decimal_year(orbit.epoch)
+    # the dipole moment, piecewise linear in time
+    epochs, values, rates = _dipole_coefficients()
+    scale = 4 * jnp.pi * (geomag.REFERENCE_RADIUS_KM * 1e3) ** 3 / geomag.MU0 * 1e-9  # A m^2 / nT
+    k = jnp.clip(jnp.searchsorted(epochs, year, side="right") - 1, 0, epochs.shape[0] - 1)
+    moment = (values[k] + rates[k] * (year - epochs[k])) * scale
+    later = (epochs > year)[:, None]
+    changes = jnp.concatenate([jnp.zeros_like(rates[:1]), jnp.diff(rates, axis=0)])
+    return EnvironmentPlan(
+        semi_major_axis=orbit.semi_major_axis,
+        eccentricity=e,
+        mean_motion=orbit.mean_motion,
+        root=jnp.sqrt(1.0 - e**2),
+        mean_anomaly=orbit.mean_anomaly,
+        raan=orbit.raan,
+        raan_rate=orbit.raan_rate,
+        p_node=rot[..., :, 0],
+        q_node=rot[..., :, 1],
+        gmst=orbit_mod.gmst_rad(orbit.epoch),
+        year=year,
+        moment=moment,
+        moment_rate=rates[k] * scale / SECONDS_PER_YEAR,
+        knot_times=jnp.where(later[:, 0], (epochs - year) * SECONDS_PER_YEAR, jnp.inf),
+        knot_rate_changes=jnp.where(later, changes * scale / SECONDS_PER_YEAR, 0.0),
+        field=field,
+    )
+
+
+def _rot3(angle):
+    """R3(angle) (..., 3, 3): the frame turned by +angle about z."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    one, zero = jnp.ones_like(c), jnp.zeros_like(c)
+    rows = [jnp.stack([c, s, zero], -1), jnp.stack([-s, c, zero], -1), jnp.stack([zero, zero, one], -1)]
+    return jnp.stack(rows, -2)
+
+
+def _turn_z(angle, v):
+    """R3(-angle) v: v turned by +angle about z (a frame turned by -angle)."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    return jnp.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1], v[..., 2]], -1)
+
+
+def state_eci(p: EnvironmentPlan, t):
+    """Position (m) and velocity (m/s) in ECI at time t (s after the epoch), as
+    :func:`hystjax.orbit.state_eci`."""
+    e, a, n = p.eccentricity, p.semi_major_axis, p.mean_motion
+    mean = p.mean_anomaly + n * t
+    ecc = mean + e * jnp.sin(mean)
+    for _ in range(orbit_mod._KEPLER_ITERATIONS):  # Newton on E - e sin E = M
+        ecc = ecc - (ecc - e * jnp.sin(ecc) - mean) / (1.0 - e * jnp.cos(ecc))
+    cos_e, sin_e = jnp.cos(ecc), jnp.sin(ecc)
+    edot = n / (1.0 - e * cos_e)
+    x, y = a * (cos_e - e), a * p.root * sin_e
+    vx, vy = -a * sin_e * edot, a * p.root * cos_e * edot
+    raan = p.raan + p.raan_rate * t
+    r = _turn_z(raan, x[..., None] * p.p_node + y[..., None] * p.q_node)
+    v = _turn_z(raan, vx[..., None] * p.p_node + vy[..., None] * p.q_node)
+    # the node's precession adds raan_rate * z x r to the inertial velocity
+    zero = jnp.zeros_like(r[..., 0])
+    v = v + p.raan_rate[..., None] * jnp.stack([-r[..., 1], r[..., 0], zero], -1)
+    return r, v
+
+
+def dipole_moment(p: EnvironmentPlan, t):
+    """IGRF's centred-dipole moment, Earth-fixed, A m^2, at t (s after the epoch, t >= 0), as
+    :func:`hystjax.geomag.dipole_moment_ecef`."""
+    t = jnp.asarray(t)
+    hinge = jnp.maximum(t[..., None] - p.knot_times, 0.0)  # (..., E)
+    later = jnp.sum(hinge[..., None] * p.knot_rate_changes, axis=-2)
+    return p.moment + p.moment_rate * t[..., None] + later
+
+
+def at(p: EnvironmentPlan, t) -> Environment:
+    """The environment at time t (s after the epoch, t >= 0): ECI position (m), velocity (m/s),
+    geomagnetic flux density (T) and the ECI->ECEF rotation. ``t`` may have leading axes (many
+    times at once, e.g. every stage of a block of steps); the outputs then have them too."""
+    r, v = state_eci(p, t)
+    angle = p.gmst + GMST_RATE * t
+    c_ei = _rot3(angle)
+    if p.field == "dipole":
+        m = _turn_z(angle, dipole_moment(p, t))  # ECI
+        rr = vec3.dot(r, r)
+        dist = jnp.sqrt(rr)
+        b = geomag.MU0 / (4 * jnp.pi) * (3 * vec3.dot(m, r)[..., None] * r / rr[..., None] - m)
+        b = b / (rr * dist)[..., None]
+    else:
+        r_ecef_km = vec3.matvec(c_ei, r) * 1e-3
+        year = p.year + t / SECONDS_PER_YEAR
+        b_ecef = geomag.igrf_field_ecef(r_ecef_km, year) * 1e-9
+        b = _turn_z(angle, b_ecef)
+    return Environment(r, v, b, c_ei)
