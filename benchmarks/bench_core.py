@@ -47,20 +47,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 try:
     import numba
     import reference_numba as ref
+    from timing import best_of
 except ImportError as exc:  # the bench extra is optional
     raise SystemExit(f"bench_core.py needs numba: pip install -e '.[bench]' ({exc})") from None
 
 SAVE_EVERY = 100  # steps per saved observation
-
-
-def _best(fn, *args, repeats=3):
-    """The shortest of ``repeats`` timed calls of ``fn(*args)``, s."""
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def _step_flops(fn, *args) -> float:
@@ -115,8 +106,8 @@ def main() -> None:
     compiled = one.lower(params, s0).compile()
     compile_s = time.perf_counter() - t0
     flops = _step_flops(lambda p, s: simulator.advance(p, config, s, 1), params, s0)
-    jax_one = steps / _best(compiled, params, s0)
-    numba_one = steps / _best(ref.run, prepared, steps)
+    jax_one = steps / best_of(compiled, params, s0)
+    numba_one = steps / best_of(ref.run, prepared, steps)
     print(f"\none trajectory, {steps:,d} steps:")
     print(f"  hystjax  compile {compile_s:5.1f} s  {jax_one:12,.0f} steps/s   XLA {flops:,.0f} FLOP/step")
     print(f"  numba    compile {numba_compile:5.1f} s  {numba_one:12,.0f} steps/s")
@@ -140,7 +131,7 @@ def main() -> None:
             t0 = time.perf_counter()
             cm = many.lower(states).compile()
             cb = time.perf_counter() - t0
-            rates_jax.append(n * batch_steps / _best(cm, states))
+            rates_jax.append(n * batch_steps / best_of(cm, states))
         fb = _step_flops(jax.vmap(lambda s: simulator.advance(params, config, s, 1)), states) / n
         batch = ref.prepare_batch(params, config, states)
         if not compiled_batch_ref:
@@ -149,7 +140,7 @@ def main() -> None:
         rates = []
         for t in threads:
             numba.set_num_threads(t)
-            rates.append(n * batch_steps / _best(ref.run_batch, batch, batch_steps))
+            rates.append(n * batch_steps / best_of(ref.run_batch, batch, batch_steps))
         line = f"  {n:8d} {rates_jax[0]:12,.0f} {rates_jax[1]:12,.0f} {cb:7.1f}s {fb:12,.0f}"
         line += "".join(f" {r:13,.0f}" for r in rates)
         line += f" {rates_jax[0] / max(rates):7.3f} {rates_jax[1] / max(rates):7.3f}"

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
+import sys
+from pathlib import Path
 
 import jax
 
@@ -32,6 +33,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from hystjax import longrun, presets, simulator
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from timing import best_of  # noqa: E402
 
 K = 20  # steps per block
 
@@ -78,12 +82,7 @@ VARIANTS = {"simulate": "simulate, all saves", "none": "no checkpoint", "block":
 
 def _time(fn, *args, repeat=2):
     jax.block_until_ready(fn(*args))
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        best = min(best, time.perf_counter() - t0)
-    return best
+    return best_of(fn, *args, repeats=repeat)
 
 
 def main() -> None:

@@ -15,8 +15,9 @@ difference between hystjax and ppigrf, nT.
 from __future__ import annotations
 
 import argparse
-import math
+import sys
 import time
+from pathlib import Path
 
 import jax
 
@@ -27,14 +28,8 @@ import numpy as np  # noqa: E402
 
 from hystjax import geomag  # noqa: E402
 
-
-def _best(fn, *args, repeats=3):
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        best = min(best, time.perf_counter() - t0)
-    return best
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from timing import best_of  # noqa: E402
 
 
 def main() -> None:
@@ -58,7 +53,7 @@ def main() -> None:
     compiled = field.lower(jnp.asarray(pos)).compile()
     compile_s = time.perf_counter() - t0
     ours = np.asarray(compiled(jnp.asarray(pos)))
-    rate = n / _best(compiled, jnp.asarray(pos))
+    rate = n / best_of(compiled, jnp.asarray(pos))
 
     import datetime
 
