@@ -59,17 +59,18 @@ def column_count(params: SimParams, config: SimConfig) -> int:
 
 
 def _format_rows(cols, start, stop) -> str:
-    lines = []
-    for k in range(start, stop):
-        lines.append(",".join(_fmt(c[2][k]) for c in cols))
-    return "".join(line + "\n" for line in lines)
+    """Rows ``start`` to ``stop`` of the columns as CSV text: integers as integers, everything
+    else as the shortest text that reads back as the same float64 (``repr``), NaN as "nan".
+    Formatted a column at a time from Python lists, which is several times faster than a
+    value at a time from numpy scalars, with the same text."""
+    texts = [_fmt_column(np.asarray(c[2])[start:stop]) for c in cols]
+    return "".join(",".join(row) + "\n" for row in zip(*texts))
 
 
-def _fmt(value) -> str:
-    if isinstance(value, (np.integer, int)):
-        return str(int(value))
-    value = float(value)
-    return "nan" if math.isnan(value) else repr(value)
+def _fmt_column(values: np.ndarray) -> list[str]:
+    if np.issubdtype(values.dtype, np.integer):
+        return [str(v) for v in values.tolist()]
+    return [repr(float(v)) for v in values.tolist()]  # repr(nan) is "nan"
 
 
 class RunInterrupted(Exception):

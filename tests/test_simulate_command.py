@@ -298,3 +298,28 @@ def test_library_figures_show_inline_in_jupyter():
     ax.plot([0, 1], [1, 0])
     png = fig._repr_png_()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 1000
+
+
+def test_csv_rows_read_back_as_the_same_numbers():
+    """trajectory.csv's text: every float reads back as the identical float64 (the shortest
+    round-tripping text; NaN as "nan", infinities, -0.0 and subnormals included), integer columns
+    are integer text, and the rows are the requested slice."""
+    rng = np.random.default_rng(7)
+    special = np.array([np.nan, np.inf, -np.inf, -0.0, 5e-324, 1e308, 0.1, 1 / 3])
+    floats = np.concatenate([special, rng.standard_normal(42) * 10.0 ** rng.integers(-12, 12, 42)])
+    ints = rng.integers(-3, 200, 50).astype(np.int32)
+    cols = [("f", "", floats), ("i", "", ints), ("g", "", floats[::-1].copy())]
+    text = run._format_rows(cols, 5, 45)
+    lines = text.splitlines()
+    assert len(lines) == 40 and text.endswith("\n")
+    back = [line.split(",") for line in lines]
+    for col, (_, _, values) in enumerate(cols):
+        got = [row[col] for row in back]
+        want = values[5:45]
+        if col == 1:
+            assert got == [str(int(v)) for v in want]
+        else:
+            parsed = np.array([float(g) for g in got])
+            assert np.array_equal(parsed, want, equal_nan=True)
+            assert np.array_equal(np.signbit(parsed), np.signbit(want))
+            assert all(g == "nan" for g, v in zip(got, want) if np.isnan(v))
