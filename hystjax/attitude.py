@@ -32,8 +32,8 @@ def quat_multiply(p, q):
 
 
 def quat_normalize(q):
-    """q / |q|."""
-    return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
+    """q / |q| (the norm written as a sum, which XLA fuses with its neighbours)."""
+    return q / jnp.sqrt(jnp.sum(q * q, axis=-1, keepdims=True))
 
 
 def quat_derivative(q, omega_body):

@@ -161,14 +161,6 @@ def plan(orbit: Orbit, field: str = "dipole") -> EnvironmentPlan:
     )
 
 
-def _rot3(angle):
-    """R3(angle) (..., 3, 3): the frame turned by +angle about z."""
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    one, zero = jnp.ones_like(c), jnp.zeros_like(c)
-    rows = [jnp.stack([c, s, zero], -1), jnp.stack([-s, c, zero], -1), jnp.stack([zero, zero, one], -1)]
-    return jnp.stack(rows, -2)
-
-
 def _turn_z(angle, v):
     """R3(-angle) v: v turned by +angle about z (a frame turned by -angle)."""
     c, s = jnp.cos(angle), jnp.sin(angle)
@@ -211,7 +203,7 @@ def at(p: EnvironmentPlan, t) -> Environment:
     times at once, e.g. every stage of a block of steps); the outputs then have them too."""
     r, v = state_eci(p, t)
     angle = p.gmst + GMST_RATE * t
-    c_ei = _rot3(angle)
+    c_ei = orbit_mod._rot3(angle)
     if p.field == "dipole":
         m = _turn_z(angle, dipole_moment(p, t))  # ECI
         rr = vec3.dot(r, r)

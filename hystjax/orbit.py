@@ -158,15 +158,19 @@ def j2_raan_rate(a_m, e, inclination_rad):
 
 
 def _rot1(angle):
+    """R1(angle) (..., 3, 3): the frame turned by +angle about x (leading axes of ``angle``)."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     one, zero = jnp.ones_like(c), jnp.zeros_like(c)
-    return jnp.stack([jnp.stack([one, zero, zero]), jnp.stack([zero, c, s]), jnp.stack([zero, -s, c])])
+    rows = [jnp.stack([one, zero, zero], -1), jnp.stack([zero, c, s], -1), jnp.stack([zero, -s, c], -1)]
+    return jnp.stack(rows, -2)
 
 
 def _rot3(angle):
+    """R3(angle) (..., 3, 3): the frame turned by +angle about z (leading axes of ``angle``)."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     one, zero = jnp.ones_like(c), jnp.zeros_like(c)
-    return jnp.stack([jnp.stack([c, s, zero]), jnp.stack([-s, c, zero]), jnp.stack([zero, zero, one])])
+    rows = [jnp.stack([c, s, zero], -1), jnp.stack([-s, c, zero], -1), jnp.stack([zero, zero, one], -1)]
+    return jnp.stack(rows, -2)
 
 
 def state_eci(orbit: Orbit, t):

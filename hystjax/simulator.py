@@ -202,7 +202,8 @@ def _torques(params, config, env, q, omega, rod_b_g):
     r_norm = jnp.sqrt(rr)
     r_hat_b = vec3.matvec(c_bi, env.r_eci) / r_norm
     zero = jnp.zeros(3, dtype=omega.dtype)
-    tau_gg = 3.0 * orbit_mod.MU_EARTH / (rr * r_norm) * vec3.cross(r_hat_b, vec3.matvec(sc.inertia, r_hat_b))
+    tau_gg = (3.0 * orbit_mod.MU_EARTH / (rr * r_norm)
+              * vec3.cross(r_hat_b, vec3.matvec(sc.inertia, r_hat_b)))
     moment = sc.residual_moment + vec3.vecmat(sc.rod_moment_per_gauss * rod_b_g, sc.rod_axes)
     tau_mag = vec3.cross(moment, b_body)
     tau_gg = tau_gg if config.gravity_gradient else zero
@@ -250,8 +251,7 @@ def _advance_one(params, config, prepared, state, t, envs):
     k3 = f(envs[1], q0 + 0.5 * dt * k2[0], w0 + 0.5 * dt * k2[1])
     k4 = f(envs[2], q0 + dt * k3[0], w0 + dt * k3[1])
     comb = lambda i: (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) * (dt / 6.0)  # noqa: E731
-    q1 = q0 + comb(0)
-    q1 = q1 / jnp.sqrt(jnp.sum(q1 * q1))
+    q1 = attitude.quat_normalize(q0 + comb(0))
     w1 = w0 + comb(1)
     work = state.work + comb(2)
     rods = state.rods
