@@ -21,13 +21,18 @@ Figures, all float64 on this process's CPU devices:
    member-steps/s against the batch size, each member reading its own time from its state and
    ("shared") with the common start time passed as ``start_time``, which computes the
    environment once for all members; against ``reference_numba.run_batch`` (``numba.prange``
-   over members) on each thread count;
+   over members) on each thread count. The batch runs with ``SimConfig.rod_branching`` False,
+   as the sweep does (under ``vmap`` the full rod path alone is cheaper);
 3. the ratio of each JAX figure to the best numba figure at the same size.
+
+XLA's sequential CPU schedule is selected first, as the ``hystjax`` command does
+(:mod:`hystjax.xla_cpu`); ``--default-schedule`` keeps XLA's default to compare.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import platform
@@ -42,6 +47,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp
 
 from hystjax import presets, simulator
+from hystjax.xla_cpu import prefer_sequential_schedule
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 try:
@@ -77,7 +83,11 @@ def main() -> None:
     parser.add_argument("--batch-steps", type=int, default=600, help="steps per member")
     parser.add_argument("--threads", default="1,2", help="numba thread counts")
     parser.add_argument("--rod-update", default="stage", choices=("stage", "report"))
+    parser.add_argument("--default-schedule", action="store_true",
+                        help="keep XLA's default CPU scheduler (see hystjax.xla_cpu)")
     args = parser.parse_args()
+    if not args.default_schedule:
+        prefer_sequential_schedule()  # as the hystjax command does, before the first computation
     batches = [int(b) for b in args.batches.split(",")]
     threads = [int(t) for t in args.threads.split(",")]
     steps = max(SAVE_EVERY, args.steps // SAVE_EVERY * SAVE_EVERY)
@@ -85,7 +95,7 @@ def main() -> None:
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; jax {jax.__version__} "
           f"({jax.device_count()} {jax.devices()[0].platform} device(s)), numba {numba.__version__} "
           f"(fastmath={'contract' if ref.CONTRACT else 'off'}); float64; nwl, dipole, "
-          f"rod_update {args.rod_update!r}")
+          f"rod_update {args.rod_update!r}; XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}")
 
     params, config, initial = _problem(args.rod_update)
     s0 = jax.jit(simulator.initial_state, static_argnums=1)(params, config, **initial)
@@ -120,6 +130,7 @@ def main() -> None:
     head += "".join(f" {f'numba {t} thr':>13s}" for t in threads) + f" {'ratio':>7s} {'shared':>7s}"
     print(head)
     compiled_batch_ref = False
+    config = dataclasses.replace(config, rod_branching=False)  # vmapped members (SimConfig)
     for n in batches:
         pitches = jnp.linspace(-0.6, 0.6, n)
         states = jax.jit(jax.vmap(lambda p: simulator.initial_state(

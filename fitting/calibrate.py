@@ -818,6 +818,9 @@ def _calibration_programs(parameters, setup, derivative, secant_step, base, init
     (m_all,) with d r / d u (m_all, n) (secant or forward mode), the cost 0.5 sum(r^2) / m, and
     the cost with its reverse-mode gradient."""
     n = len(parameters)
+    if derivative == "secant":  # the 2n + 1 runs are vmapped: one rod path for all (SimConfig)
+        setup = dataclasses.replace(setup, config=dataclasses.replace(setup.config,
+                                                                      rod_branching=False))
 
     def values_of(u):
         return {p.name: p.to_value(u[i]) for i, p in enumerate(parameters)}

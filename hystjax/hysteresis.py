@@ -56,6 +56,7 @@ Units: H in oersted (Oe), B in gauss (G), as in the report and in :class:`Refere
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import NamedTuple
 
 import jax
@@ -171,6 +172,45 @@ def interpolation_pair(curves: ReferenceCurves, h_begin, b_begin, h_end, b_end, 
     return lower, upper, k_begin, k_end
 
 
+class Branch(NamedTuple):
+    """A curve ready to evaluate: its end points and direction with the reference-curve pair of
+    eqs. (69)-(73), which do not depend on the field along it. Computed once by
+    :func:`branch`, it gives B at any field with :func:`branch_flux_density`."""
+
+    direction: jax.Array  # s, +1 ascending or -1 descending
+    h_begin: jax.Array  # Oe
+    b_begin: jax.Array  # G
+    h_end: jax.Array  # Oe
+    b_end: jax.Array  # G
+    lower_coefficients: jax.Array  # (degree + 1,) of the lower reference curve, G per Oe**j
+    upper_coefficients: jax.Array  # (degree + 1,) of the upper reference curve
+    k_begin: jax.Array  # eq. (72), dimensionless
+    k_end: jax.Array  # eq. (73), dimensionless
+
+
+def branch(curves: ReferenceCurves, h_begin, b_begin, h_end, b_end, direction) -> Branch:
+    """The curve from (h_begin Oe, b_begin G) to (h_end Oe, b_end G) in direction s, with its
+    reference-curve pair and interpolation coefficients (eqs. 69-73)."""
+    lower, upper, k_begin, k_end = interpolation_pair(curves, h_begin, b_begin, h_end, b_end,
+                                                      direction)
+    coeffs = curves.coefficients
+    return Branch(direction, h_begin, b_begin, h_end, b_end, coeffs[lower], coeffs[upper],
+                  k_begin, k_end)
+
+
+def branch_flux_density(br: Branch, h):
+    """Flux density (G) on the curve ``br`` at field h (Oe), eqs. (71), (75) and (76)."""
+    s = br.direction
+    h_range = s * (br.h_end - br.h_begin)  # eq. (69)
+    # eq. (71): argument, never taken below 0 (beyond-tip policy).
+    x = jnp.maximum(s * (h - br.h_begin), 0.0)
+    # eq. (75): parabolically sliding interpolation coefficient.
+    frac = _safe_divide(x, h_range, 0.0)
+    k = br.k_begin + (br.k_end - br.k_begin) * frac**2
+    # eq. (76).
+    return s * (k * polyval(br.upper_coefficients, x) + (1.0 - k) * polyval(br.lower_coefficients, x))
+
+
 def curve_flux_density(curves: ReferenceCurves, h_begin, b_begin, h_end, b_end, direction, h):
     """Flux density (G) on the curve from (h_begin, b_begin) to (h_end, b_end) at field h,
     eqs. (69)-(76).
@@ -185,17 +225,7 @@ def curve_flux_density(curves: ReferenceCurves, h_begin, b_begin, h_end, b_end, 
     The curve passes exactly through both end points: B = b_begin at h = h_begin (X = 0) and
     B = b_end at h = h_end (X = H_E), by construction of eqs. (72), (73) and (75).
     """
-    s = direction
-    lower, upper, k_begin, k_end = interpolation_pair(curves, h_begin, b_begin, h_end, b_end, s)
-    h_range = s * (h_end - h_begin)
-    # eq. (71): argument, never taken below 0 (beyond-tip policy).
-    x = jnp.maximum(s * (h - h_begin), 0.0)
-    # eq. (75): parabolically sliding interpolation coefficient.
-    frac = _safe_divide(x, h_range, 0.0)
-    k = k_begin + (k_end - k_begin) * frac**2
-    # eq. (76).
-    coeffs = curves.coefficients
-    return s * (k * polyval(coeffs[upper], x) + (1.0 - k) * polyval(coeffs[lower], x))
+    return branch_flux_density(branch(curves, h_begin, b_begin, h_end, b_end, direction), h)
 
 
 def _present_flux_density(curves, stack_h, stack_b, depth, direction, h):
@@ -282,20 +312,19 @@ class _Decision(NamedTuple):
     b_end: jax.Array  # G
 
 
-def _decide(curves: ReferenceCurves, state: RodState, h) -> _Decision:
-    """Eqs. (48)-(68) with the policies of the module docstring, reading the stack only.
+class _Reversal(NamedTuple):
+    """Eqs. (48)-(53) and the push of eqs. (56)-(61) for a step to a new field."""
 
-    The pushed entry (the previous step's point) is never an end point, and every end point the
-    pops can reach lies below the push, so the decision reads the stack as it was before the
-    step and the push is written afterwards (:func:`update_rod`). The pops of eqs. (62)-(68)
-    are the report's loop: a ``lax.while_loop`` over the integer position of the end point,
-    which in the common case (the field does not pass the present end point) tests one entry
-    and stops. Only integers leave the loop and the entries it compares are read through
-    ``stop_gradient``, so the update stays reverse-differentiable: the float results are
-    gathered from the stack at the positions it found.
-    """
-    cap = state.capacity
-    h = jnp.asarray(h, state.h_prev.dtype)
+    tol: jax.Array  # Oe, the rounding tolerance of the discrete decisions
+    reversal: jax.Array  # bool
+    direction: jax.Array  # s after the step
+    dh_present: jax.Array  # Oe, eq. (52)
+    overflow: jax.Array  # bool: a push into a full stack
+    push_at: jax.Array  # int32
+    h_push: jax.Array  # Oe
+
+
+def _reversal(curves: ReferenceCurves, state: RodState, h) -> _Reversal:
     # Rounding tolerance of the discrete decisions (see the module docstring): XLA may evaluate
     # the expression that produced h more than once, in different fusions, with and without
     # fused multiply-adds, so a field that equals h_prev (or a stored end point) in exact
@@ -310,18 +339,32 @@ def _decide(curves: ReferenceCurves, state: RodState, h) -> _Decision:
     reversal = product <= 0
     dh_present = jnp.where(product == 0, -dh_previous, dh_present)  # eq. (52)
     s = jnp.where(reversal, -state.direction, state.direction)  # eq. (53)
-
     # eqs. (56)-(61), with the overflow policy: forget the innermost reversal pair.
-    overflow = reversal & (state.depth >= cap)
+    overflow = reversal & (state.depth >= state.capacity)
     push_at = jnp.where(overflow, state.depth - 2, state.depth)  # new entry J+1 at position J
     h_push = jnp.clip(state.h_prev, -curves.h_tip, curves.h_tip)
-    top = push_at - 1 + reversal.astype(jnp.int32)  # position of entry J before the pops
+    return _Reversal(tol, reversal, s, dh_present, overflow, push_at, h_push)
+
+
+def _decide(curves: ReferenceCurves, state: RodState, h) -> _Decision:
+    """Eqs. (48)-(68) with the policies of the module docstring, reading the stack only.
+
+    The pushed entry (the previous step's point) is never an end point, and every end point the
+    pops can reach lies below the push, so the decision reads the stack as it was before the
+    step and the push is written afterwards (:func:`update_rod`). The pops of eqs. (62)-(68)
+    are the report's loop: a ``lax.while_loop`` over the integer position of the end point.
+    Only integers leave the loop and the entries it compares are read through
+    ``stop_gradient``, so the update stays reverse-differentiable: the float results are
+    gathered from the stack at the positions it found.
+    """
+    r = _reversal(curves, state, h)
+    top = r.push_at - 1 + r.reversal.astype(jnp.int32)  # position of entry J before the pops
 
     # eqs. (62)-(68): pop two entries while s (H - H_c[J-1]) >= 0, i.e. step the end point's
     # position down by two while the field exceeds it; below position 0 the field is at or
     # beyond the tip.
     stack_h = jax.lax.stop_gradient(state.stack_h)
-    sh, hh, tt = jax.lax.stop_gradient((s, h, tol))
+    sh, hh, tt = jax.lax.stop_gradient((r.direction, h, r.tol))
 
     def exceeded(end):
         return (end >= 0) & (sh * (hh - stack_h[jnp.maximum(end, 0)]) >= -tt)
@@ -330,13 +373,13 @@ def _decide(curves: ReferenceCurves, state: RodState, h) -> _Decision:
     reset = end < 0
     depth = jnp.where(reset, 2, end + 2).astype(jnp.int32)
     end = jnp.maximum(end, 0)
-    pushed = reversal & (end + 1 == push_at)  # no pops after a push: entry J is the push
-    h_begin = jnp.where(pushed, h_push, state.stack_h[end + 1])
+    pushed = r.reversal & (end + 1 == r.push_at)  # no pops after a push: entry J is the push
+    h_begin = jnp.where(pushed, r.h_push, state.stack_h[end + 1])
     b_begin = jnp.where(pushed, state.b, state.stack_b[end + 1])
-    tip_h, tip_b = s * curves.h_tip, s * curves.b_tip
+    tip_h, tip_b = r.direction * curves.h_tip, r.direction * curves.b_tip
     return _Decision(
-        reversal=reversal, direction=s, dh_present=dh_present, overflow=overflow,
-        push_at=push_at, h_push=h_push, depth=depth, reset=reset,
+        reversal=r.reversal, direction=r.direction, dh_present=r.dh_present,
+        overflow=r.overflow, push_at=r.push_at, h_push=r.h_push, depth=depth, reset=reset,
         h_begin=jnp.where(reset, -tip_h, h_begin), b_begin=jnp.where(reset, -tip_b, b_begin),
         h_end=jnp.where(reset, tip_h, state.stack_h[end]),
         b_end=jnp.where(reset, tip_b, state.stack_b[end]),
@@ -349,17 +392,107 @@ def _flux_density(curves, d: _Decision, h):
     return jnp.where(d.reset, d.direction * curves.b_tip, b)
 
 
-def _push(stack, at, value, write):
+class Branches(NamedTuple):
+    """The two curves the next accepted step of a rod can follow without popping its history:
+    ``keep`` (no reversal: the present curve, entries J and J-1) and ``turn`` (a reversal: from
+    the previous step's point to entry J). They depend on the committed state only, so a step
+    computes them once (:func:`branches`) for all its stage evaluations and its commit."""
+
+    keep: Branch
+    turn: Branch
+
+
+def branches(curves: ReferenceCurves, state: RodState) -> Branches:
+    """The ``keep`` and ``turn`` curves of one rod's next step (see :class:`Branches`)."""
+    top = state.depth - 1
+    h_top, b_top = state.stack_h[top], state.stack_b[top]
+    keep = branch(curves, h_top, b_top, state.stack_h[top - 1], state.stack_b[top - 1],
+                  state.direction)
+    h_push = jnp.clip(state.h_prev, -curves.h_tip, curves.h_tip)
+    turn = branch(curves, h_push, state.b, h_top, b_top, -state.direction)
+    return Branches(keep, turn)
+
+
+def _common(curves, state: RodState, br: Branches, h):
+    """The step to field h in the common case, where the field does not pass the chosen curve's
+    end point and a push finds room: the decision, B (G), and whether the case applies."""
+    r = _reversal(curves, state, h)
+    cur = jax.tree_util.tree_map(lambda t, k: jnp.where(r.reversal, t, k), br.turn, br.keep)
+    # eq. (64) at the first end point: no pop when s (H - H_c[J-1]) < 0
+    applies = ~r.overflow & (r.direction * (h - cur.h_end) < -r.tol)
+    d = _Decision(
+        reversal=r.reversal, direction=r.direction, dh_present=r.dh_present,
+        overflow=r.overflow, push_at=r.push_at, h_push=r.h_push,
+        depth=state.depth + r.reversal.astype(jnp.int32), reset=jnp.zeros_like(r.reversal),
+        h_begin=cur.h_begin, b_begin=cur.b_begin, h_end=cur.h_end, b_end=cur.b_end,
+    )
+    return d, branch_flux_density(cur, h), applies
+
+
+def _full(curves, state: RodState, br, h):
+    del br
+    d = _decide(curves, state, h)
+    return d, _flux_density(curves, d, h)
+
+
+def _resolve(curves, state: RodState, h, br: Branches | None, rods_axis: bool,
+             branching: bool = True):
+    """The decision and B for a step to field h: the common case (:func:`_common`) from the
+    precomputed branches, and eqs. (62)-(68) in full (:func:`_decide`) only where it does not
+    apply. With ``rods_axis`` the state holds several rods along a leading axis; the full path
+    then runs, for all of them, only when one needs it (a ``lax.cond`` on whether any does;
+    under an outer ``vmap`` both paths run and each rod takes its own). ``branching`` False:
+    the full path alone, for every step (cheaper under ``vmap``)."""
+    per_rod = (lambda f: jax.vmap(f, in_axes=(None, 0, None, 0))) if rods_axis else (lambda f: f)
+    if not branching:
+        return per_rod(_full)(curves, state, None, h)
+    per_rod = (lambda f: jax.vmap(f, in_axes=(None, 0, 0, 0))) if rods_axis else (lambda f: f)
+    if br is None:
+        br = (jax.vmap(branches, in_axes=(None, 0)) if rods_axis else branches)(curves, state)
+    d, b, applies = per_rod(_common)(curves, state, br, h)
+
+    def full(_):
+        dd, bb = per_rod(_full)(curves, state, br, h)
+        return jax.tree_util.tree_map(lambda c, f: jnp.where(applies, c, f), (d, b), (dd, bb))
+
+    return jax.lax.cond(jnp.all(applies), lambda _: (d, b), full, None)
+
+
+def _push(stack, at, value, write, select: bool = False):
     """``stack`` with ``value`` at position ``at`` where ``write`` (``at`` may be one past the
-    end when ``write`` is false). A select over the stack rather than a dynamic update: under
-    ``vmap`` the latter becomes a scatter, which costs more than the whole select."""
-    return jnp.where(write & (jnp.arange(stack.shape[-1]) == at), value, stack)
+    end when ``write`` is false). By default a dynamic update of one entry: a select over the
+    whole stack lets XLA fuse the computation of ``value`` into the select and repeat it for
+    every entry. ``select``: the select, which is cheaper under ``vmap``, where the dynamic
+    update becomes a scatter."""
+    if select:
+        return jnp.where(write & (jnp.arange(stack.shape[-1]) == at), value, stack)
+    at = jnp.minimum(at, stack.shape[-1] - 1)
+    return jax.lax.dynamic_update_index_in_dim(stack, jnp.where(write, value, stack[at]), at, 0)
 
 
 def _reset(stack, write, tip):
     """``stack`` with entries 1, 2 = ``tip``, ``-tip`` where ``write`` (eqs. 33-36)."""
     head = jnp.where(write, jnp.stack([tip, -tip]), stack[:2])
     return jax.lax.dynamic_update_slice_in_dim(stack, head, 0, axis=0)
+
+
+def _commit(curves, state: RodState, d: _Decision, b, h, select: bool = False) -> RodState:
+    # the push (eqs. 58-61), then the major loop's entries 1, 2 on a reset (eqs. 33-36)
+    stack_h = _push(state.stack_h, d.push_at, d.h_push, d.reversal, select)
+    stack_b = _push(state.stack_b, d.push_at, state.b, d.reversal, select)
+    stack_h = _reset(stack_h, d.reset, d.direction * curves.h_tip)
+    stack_b = _reset(stack_b, d.reset, d.direction * curves.b_tip)
+    return RodState(
+        stack_h=stack_h,
+        stack_b=stack_b,
+        depth=d.depth,
+        direction=d.direction,
+        h_prev=h,  # eq. (39)
+        dh_prev=d.dh_present,
+        b=b,
+        overflow_count=state.overflow_count + d.overflow.astype(jnp.int32),
+        beyond_tip_count=state.beyond_tip_count + d.reset.astype(jnp.int32),
+    )
 
 
 def update_rod(curves: ReferenceCurves, state: RodState, h) -> RodState:
@@ -370,26 +503,34 @@ def update_rod(curves: ReferenceCurves, state: RodState, h) -> RodState:
     ``vmap`` and ``lax.scan`` and is differentiable (forward and reverse) with respect to the
     table, the tip values and the field. Returns the new state; its ``b`` is the flux density (G).
     Its cost does not grow with the stack's capacity: it reads the entries the pops reach and
-    writes at most three.
+    writes at most three. For several rods at once use :func:`update_rods`, which takes the full
+    path of eqs. (62)-(68) only when one of them needs it.
     """
     h = jnp.asarray(h, state.h_prev.dtype)
-    d = _decide(curves, state, h)
-    # the push (eqs. 58-61), then the major loop's entries 1, 2 on a reset (eqs. 33-36)
-    stack_h = _push(state.stack_h, d.push_at, d.h_push, d.reversal)
-    stack_b = _push(state.stack_b, d.push_at, state.b, d.reversal)
-    stack_h = _reset(stack_h, d.reset, d.direction * curves.h_tip)
-    stack_b = _reset(stack_b, d.reset, d.direction * curves.b_tip)
-    return RodState(
-        stack_h=stack_h,
-        stack_b=stack_b,
-        depth=d.depth,
-        direction=d.direction,
-        h_prev=h,  # eq. (39)
-        dh_prev=d.dh_present,
-        b=_flux_density(curves, d, h),
-        overflow_count=state.overflow_count + d.overflow.astype(jnp.int32),
-        beyond_tip_count=state.beyond_tip_count + d.reset.astype(jnp.int32),
-    )
+    d, b = _resolve(curves, state, h, None, rods_axis=False)
+    return _commit(curves, state, d, b, h)
+
+
+def update_rods(curves: ReferenceCurves, rods: RodState, h, br: Branches | None = None, *,
+                branching: bool = True) -> RodState:
+    """:func:`update_rod` for rods stacked along a leading axis (one table), with fields ``h``
+    (Oe) of that length.
+
+    Args:
+        br: the rods' :func:`branches` at this state, when the caller has them already (a
+            stepper that also peeks); computed here otherwise.
+        branching: take the full path of eqs. (62)-(68) only in a step where some rod needs it
+            (its field passes the end point of the curve it follows, or a push finds its stack
+            full) and otherwise evaluate the curves of ``br``: one ``lax.cond``, which skips the
+            full path in most steps of a trajectory. False: the full path every step and the
+            push written as a select over the stack, the same work in every step, which is
+            cheaper when the caller vmaps over members (a branch on a member's value then runs
+            both sides, and a one-entry write becomes a scatter). The two agree to rounding.
+    """
+    h = jnp.asarray(h, rods.h_prev.dtype)
+    d, b = _resolve(curves, rods, h, br, rods_axis=True, branching=branching)
+    commit = functools.partial(_commit, select=not branching)
+    return jax.vmap(commit, in_axes=(None, 0, 0, 0, 0))(curves, rods, d, b, h)
 
 
 def peek_flux_density(curves: ReferenceCurves, state: RodState, h):
@@ -397,4 +538,12 @@ def peek_flux_density(curves: ReferenceCurves, state: RodState, h):
     (Oe), without committing any history. For integrators that evaluate B at intermediate
     stages of a step (the report instead uses the B of the most recent accepted step)."""
     h = jnp.asarray(h, state.h_prev.dtype)
-    return _flux_density(curves, _decide(curves, state, h), h)
+    return _resolve(curves, state, h, None, rods_axis=False)[1]
+
+
+def peek_rods(curves: ReferenceCurves, rods: RodState, h, br: Branches | None = None, *,
+              branching: bool = True):
+    """:func:`peek_flux_density` for rods stacked along a leading axis (``br`` and
+    ``branching`` as in :func:`update_rods`); returns B (G) per rod."""
+    h = jnp.asarray(h, rods.h_prev.dtype)
+    return _resolve(curves, rods, h, br, rods_axis=True, branching=branching)[1]

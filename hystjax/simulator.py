@@ -47,7 +47,7 @@ from . import environment as env_mod
 from . import orbit as orbit_mod
 from .curves import ReferenceCurves
 from .environment import Environment
-from .hysteresis import DEFAULT_CAPACITY, RodState, init_rod, peek_flux_density, update_rod
+from .hysteresis import DEFAULT_CAPACITY, RodState, branches, init_rod, peek_rods, update_rods
 
 OE_PER_TESLA = 1.0e4  # free-space field strength in Oe per tesla of flux density
 
@@ -115,6 +115,13 @@ class SimConfig:
         capacity: reversal-stack capacity per rod.
         gravity_gradient: include the gravity-gradient torque.
         magnetic: include the magnetic torques (rods and residual moment).
+        rod_branching: the rod update takes the full path of eqs. (62)-(68) only in steps where
+            a rod's field passes an end point of its curve or a push finds its stack full, and a
+            short path from the curves it can follow otherwise (:func:`hystjax.hysteresis.
+            update_rods`). The same results to rounding; about 3x faster for one trajectory on
+            a CPU. Set it False when the run is vmapped over members (a sweep does): under
+            ``vmap`` a branch on a member's value runs both sides, so the full path alone is
+            cheaper there.
     """
 
     dt: float = 10.0
@@ -124,6 +131,7 @@ class SimConfig:
     capacity: int = DEFAULT_CAPACITY
     gravity_gradient: bool = True
     magnetic: bool = True
+    rod_branching: bool = True
 
     def __post_init__(self):
         if not (isinstance(self.dt, (int, float)) and self.dt > 0):
@@ -225,13 +233,13 @@ def _derivatives(params, config, env, q, omega, rod_b_g, inverse_inertia=None):
     return q_dot, omega_dot, work_dot
 
 
-def _stage_rod_b(params, config, env, q, rods):
+def _stage_rod_b(params, config, env, q, rods, rod_branches):
     if config.rod_update == "report" or not config.magnetic:
         return rods.b
     b_body = vec3.matvec(attitude.dcm(q), env.b_eci)
     h = rod_fields_oe(params.spacecraft, b_body)
-    curves = params.spacecraft.curves
-    return jax.vmap(peek_flux_density, in_axes=(None, 0, 0))(curves, rods, h)
+    return peek_rods(params.spacecraft.curves, rods, h, rod_branches,
+                     branching=config.rod_branching)
 
 
 def _advance_one(params, config, prepared, state, t, envs):
@@ -239,10 +247,15 @@ def _advance_one(params, config, prepared, state, t, envs):
     t + dt given, then the rod commit (see :func:`step`)."""
     dt = config.dt
     inv = prepared.inverse_inertia
+    curves = params.spacecraft.curves
+    # the curves the rods can follow from the committed state, shared by the stages and commit
+    rod_branches = (jax.vmap(branches, in_axes=(None, 0))(curves, state.rods)
+                    if config.magnetic and config.rod_branching else None)
 
     def f(env, q, omega, first=False):
         # the first stage is at the accepted state itself, where B is the committed value
-        rod_b = state.rods.b if first else _stage_rod_b(params, config, env, q, state.rods)
+        rod_b = (state.rods.b if first
+                 else _stage_rod_b(params, config, env, q, state.rods, rod_branches))
         return _derivatives(params, config, env, q, omega, rod_b, inv)
 
     q0, w0 = state.q, state.omega
@@ -257,7 +270,7 @@ def _advance_one(params, config, prepared, state, t, envs):
     rods = state.rods
     if config.magnetic:
         h1 = rod_fields_oe(params.spacecraft, vec3.matvec(attitude.dcm(q1), envs[2].b_eci))
-        rods = jax.vmap(update_rod, in_axes=(None, 0, 0))(params.spacecraft.curves, rods, h1)
+        rods = update_rods(curves, rods, h1, rod_branches, branching=config.rod_branching)
     return SimState(t=t + dt, q=q1, omega=w1, rods=rods, work=work)
 
 

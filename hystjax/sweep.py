@@ -634,6 +634,7 @@ def prepare(spec: SweepSpec) -> Setup:
         field=config.field,
         rod_update=config.rod_update,
         capacity=spec.capacity,
+        rod_branching=False,  # the members are vmapped: one path for all (SimConfig)
     )
     f = lambda x: jnp.asarray(np.float64(x))
     base = Base(params, f(period), f(spec.angle_threshold_deg), f(spec.rate_threshold_deg_s))

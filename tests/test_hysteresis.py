@@ -333,9 +333,13 @@ def test_vmap_equals_loop(curves):
     rng = np.random.default_rng(6)
     batch = 0.6 * np.tanh(np.cumsum(rng.normal(0, 0.05, (16, 300)), axis=1))
     batched = jax.jit(jax.vmap(lambda h: trace(curves, h, capacity=8)))(jnp.asarray(batch))
+    # The same decisions (depths equal everywhere) and the same B to rounding: the batched
+    # program fuses the arithmetic differently (each member takes the common or the full path
+    # of the update by a select, where one trace takes one by a branch).
     for i in range(batch.shape[0]):
         single = trace_jit(curves, jnp.asarray(batch[i]), capacity=8)
-        np.testing.assert_array_equal(np.asarray(batched.b[i]), np.asarray(single.b))
+        np.testing.assert_allclose(np.asarray(batched.b[i]), np.asarray(single.b), rtol=0,
+                                   atol=1e-13 * B_TIP)
         np.testing.assert_array_equal(np.asarray(batched.depth[i]), np.asarray(single.depth))
     # vmap over rods inside a scan over steps (the simulator's layout): (steps, rods)
     fields = jnp.asarray(batch.T)
@@ -347,6 +351,78 @@ def test_vmap_equals_loop(curves):
 
     _, b_steps = jax.lax.scan(step, state, fields[1:])
     np.testing.assert_allclose(np.asarray(b_steps).T, np.asarray(batched.b)[:, 1:], atol=1e-9 * B_TIP)
+
+
+def _rod_histories(n=400):
+    """Four rods' field histories (Oe), rods along the last axis: random walks that reverse,
+    nest, pass their end points (pops), overflow a stack of 6 and go beyond the tips."""
+    rng = np.random.default_rng(3)
+    rate = np.zeros((4, n))
+    for j in range(1, n):  # a persistent rate of change: runs of steps between reversals
+        rate[:, j] = 0.95 * rate[:, j - 1] + rng.normal(0, 0.015, 4)
+    walks = 0.9 * np.tanh(np.cumsum(rate, axis=1))
+    return jnp.asarray(walks.T)
+
+
+def _rods(curves, fields, capacity):
+    return jax.vmap(lambda h0, d: init_rod(curves, h0, d, capacity=capacity))(
+        fields[0], fields[1] - fields[0])
+
+
+def test_rods_updated_together_follow_each_rod_alone(curves):
+    """update_rods (one lax.cond for all rods: the full path of eqs. 62-68 only in steps where a
+    rod needs it) and update_rods without branching give each rod the history that update_rod
+    gives it alone: the same depths, overflow and beyond-tip counts, and B to rounding. The
+    histories exercise every case: steps where all rods take the short path, steps where one
+    pops, overflows and resets."""
+    fields, cap = _rod_histories(), 6
+    rods0 = _rods(curves, fields, cap)
+
+    def run_together(branching):
+        def body(rods, h):
+            peeked = hystjax.hysteresis.peek_rods(curves, rods, h, branching=branching)
+            rods = hystjax.hysteresis.update_rods(curves, rods, h, branching=branching)
+            return rods, (rods.b, rods.depth, peeked)
+        final, out = jax.jit(lambda r, f: jax.lax.scan(body, r, f))(rods0, fields[1:])
+        return final, [np.asarray(o) for o in out]
+
+    alone = [trace_jit(curves, fields[:, i], capacity=cap) for i in range(4)]
+    b_alone = np.stack([np.asarray(a.b)[1:] for a in alone], axis=1)
+    depth_alone = np.stack([np.asarray(a.depth)[1:] for a in alone], axis=1)
+    pops = np.sum(np.diff(depth_alone, axis=0) < 0)
+    short = np.all(np.diff(depth_alone, axis=0) >= 0, axis=1)
+    assert pops > 20 and short.mean() > 0.5  # both paths taken, many times
+    for branching in (True, False):
+        final, (b, depth, peeked) = run_together(branching)
+        np.testing.assert_array_equal(depth, depth_alone)
+        np.testing.assert_allclose(b, b_alone, rtol=0, atol=1e-13 * B_TIP)
+        np.testing.assert_allclose(peeked, b, rtol=0, atol=1e-13 * B_TIP)  # peek = commit
+        for i, a in enumerate(alone):
+            assert int(final.overflow_count[i]) == int(a.overflow_count)
+            assert int(final.beyond_tip_count[i]) == int(a.beyond_tip_count)
+    assert int(final.overflow_count.sum()) > 0 and int(final.beyond_tip_count.sum()) > 0
+
+
+def test_rods_branching_gradient_equals_the_full_path(curves):
+    """Reverse mode through the lax.cond of update_rods equals reverse mode through the full path
+    alone (table and fields), to rounding."""
+    fields = _rod_histories(200)
+
+    def loss(c, f, branching):
+        rods = _rods(c, f, 8)
+
+        def body(rods, h):
+            rods = hystjax.hysteresis.update_rods(c, rods, h, branching=branching)
+            return rods, rods.b
+        _, b = jax.lax.scan(body, rods, f[1:])
+        return jnp.sum(b**2) / B_TIP**2
+
+    grad = jax.jit(jax.grad(loss, argnums=(0, 1)), static_argnums=2)
+    g_short, g_full = grad(curves, fields, True), grad(curves, fields, False)
+    for a, b in zip(jax.tree_util.tree_leaves(g_short), jax.tree_util.tree_leaves(g_full)):
+        a, b = np.asarray(a), np.asarray(b)
+        assert np.all(np.isfinite(a))
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.max(np.abs(b)))
 
 
 def _loss_setup(n=3000):

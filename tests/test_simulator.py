@@ -489,16 +489,20 @@ SHARED_CONFIG = dataclasses.replace(_nwl_build()[1], dt=20.0, steps_per_save=30)
 SHARED_SAVES = 40
 
 
-def test_vmap_over_initial_conditions_equals_loop():
+@pytest.mark.parametrize("branching", [True, False])
+def test_vmap_over_initial_conditions_equals_loop(branching):
+    """A vmapped batch equals each run alone, with the rods' short path taken by a select per
+    member (rod_branching True) or the full path alone (False, as the sweep runs)."""
     # 0.2 orbit: over several orbits the light roll axis of the nwl vehicle amplifies the
     # rounding differences between batched and single code (6e-12 relative after 4 orbits)
     params, _, _, _ = _nwl_build()
     rolls = jnp.array([0.0, 10.0, -20.0, 30.0]) * DEG
     pitches = jnp.array([5.0, -15.0, 25.0, 0.0]) * DEG
+    batch_config = dataclasses.replace(GRAD_CONFIG, rod_branching=branching)
 
     def run(roll, pitch):
-        state = simulator.initial_state(params, GRAD_CONFIG, roll=roll, pitch=pitch)
-        return simulator.simulate(params, GRAD_CONFIG, state, GRAD_SAVES)
+        state = simulator.initial_state(params, batch_config, roll=roll, pitch=pitch)
+        return simulator.simulate(params, batch_config, state, GRAD_SAVES)
 
     batched_final, batched_obs = jax.jit(jax.vmap(run))(rolls, pitches)
     for k in range(4):
