@@ -6,7 +6,10 @@ A run of ``N = S x B x k`` accepted steps is laid out as
 * ``S`` **segments** (the outer ``lax.scan``), each of
 * ``B`` **blocks** (the inner ``lax.scan``), each of
 * ``k = config.steps_per_save`` **steps** (the innermost ``lax.scan``,
-  :func:`hystjax.simulator.advance`).
+  :func:`hystjax.simulator.advance`),
+
+integrated by the one driver of :mod:`hystjax.integrate` (whose :class:`Plan` this module
+re-exports).
 
 After every block a small **sample** is taken from the state (the absolute body rates, the
 off-vertical angle, or any ``sample(params, config, state)``), and the samples of a segment are
@@ -46,7 +49,6 @@ Units: as in :mod:`hystjax.simulator` (SI; samples in the units their names say:
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 
@@ -54,8 +56,9 @@ import jax
 import jax.flatten_util
 import jax.numpy as jnp
 
-from . import attitude
-from .simulator import SimConfig, SimParams, SimState, advance, environment, prepare
+from . import attitude, integrate
+from .integrate import CHECKPOINTS, REDUCTIONS, Plan
+from .simulator import SimConfig, SimParams, SimState, environment
 
 __all__ = [
     "CHECKPOINTS",
@@ -71,44 +74,6 @@ __all__ = [
     "value_and_jacfwd",
 ]
 
-#: Checkpointing schemes of :func:`reduce_segments` (see the module docstring).
-CHECKPOINTS = ("none", "block", "two-level")
-#: Reductions of the samples within a segment.
-REDUCTIONS = ("max", "min", "sum", "mean")
-
-
-@dataclasses.dataclass(frozen=True)
-class Plan:
-    """The static layout of a long run (hashable; changing it recompiles).
-
-    Attributes:
-        num_segments: S, outer segments (one output row each, e.g. one per orbit or interval).
-        blocks_per_segment: B, blocks per segment; one sample is taken after each block.
-        checkpoint: ``"none"``, ``"block"`` or ``"two-level"`` (see the module docstring).
-
-    The block length k is ``SimConfig.steps_per_save``; the run has ``S x B x k`` steps of
-    ``SimConfig.dt`` seconds.
-    """
-
-    num_segments: int
-    blocks_per_segment: int
-    checkpoint: str = "two-level"
-
-    def __post_init__(self):
-        for name in ("num_segments", "blocks_per_segment"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if self.checkpoint not in CHECKPOINTS:
-            raise ValueError(f"checkpoint must be one of {', '.join(CHECKPOINTS)}, got {self.checkpoint!r}")
-
-    def num_steps(self, config: SimConfig) -> int:
-        """Accepted steps of the whole run."""
-        return self.num_segments * self.blocks_per_segment * config.steps_per_save
-
-    def segment_seconds(self, config: SimConfig) -> float:
-        """Length of one segment, s."""
-        return self.blocks_per_segment * config.steps_per_save * config.dt
 
 
 def plan_for(num_steps: int, config: SimConfig, *, checkpoint: str = "two-level") -> Plan:
@@ -140,10 +105,6 @@ def sample_off_vertical_deg(params: SimParams, config: SimConfig, state: SimStat
     return jnp.rad2deg(jnp.arctan2(sin, r_hat_b[0]))
 
 
-_IDENTITY = {"max": -jnp.inf, "min": jnp.inf, "sum": 0.0, "mean": 0.0}
-_COMBINE = {"max": jnp.maximum, "min": jnp.minimum, "sum": jnp.add, "mean": jnp.add}
-
-
 def reduce_segments(
     params: SimParams,
     config: SimConfig,
@@ -171,37 +132,9 @@ def reduce_segments(
     Pure and traceable (``config``, ``plan``, ``sample`` and ``reduce`` static): jit it, vmap
     it, differentiate it in either mode. Reverse-mode memory: see the module docstring.
     """
-    if reduce not in REDUCTIONS:
-        raise ValueError(f"reduce must be one of {', '.join(REDUCTIONS)}, got {reduce!r}")
-    combine = _COMBINE[reduce]
-    k, nb = config.steps_per_save, plan.blocks_per_segment
-    shapes = jax.eval_shape(lambda s: sample(params, config, s), state)
-
-    prepared = prepare(params, config)
-
-    def block(state):
-        return advance(params, config, state, k, prepared=prepared)
-
-    if plan.checkpoint != "none":
-        block = jax.checkpoint(block, prevent_cse=False)
-
-    def inner(carry, _):
-        state, acc = carry
-        state = block(state)
-        acc = jax.tree_util.tree_map(combine, acc, sample(params, config, state))
-        return (state, acc), None
-
-    def segment(state):
-        acc = jax.tree_util.tree_map(lambda sd: jnp.full(sd.shape, _IDENTITY[reduce], sd.dtype), shapes)
-        (state, acc), _ = jax.lax.scan(inner, (state, acc), None, length=nb)
-        if reduce == "mean":
-            acc = jax.tree_util.tree_map(lambda a: a / nb, acc)
-        return state, acc
-
-    if plan.checkpoint == "two-level":
-        segment = jax.checkpoint(segment, prevent_cse=False)
-
-    return jax.lax.scan(lambda s, _: segment(s), state, None, length=plan.num_segments)
+    reducer = integrate.SegmentReduction(reduce, plan.blocks_per_segment)
+    final, per_segment, _ = integrate.run(params, config, state, plan, sample, reducer)
+    return final, per_segment
 
 
 def envelope(params: SimParams, config: SimConfig, state: SimState, plan: Plan, quantity: str = "rates"):

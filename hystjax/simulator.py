@@ -470,17 +470,9 @@ def simulate(params: SimParams, config: SimConfig, state: SimState, num_saves: i
     unbatched; the environment (a function of time only) is then computed once per block for
     all of them instead of once per member (see :func:`advance`'s ``clock``).
     """
-    k = config.steps_per_save
-    prepared = prepare(params, config)
+    from . import integrate  # the driver sits on top of this module's step
 
-    @jax.checkpoint
-    def block(state, i):
-        clock = None if start_time is None else start_time + (i * k) * config.dt
-        return advance(params, config, state, k, prepared=prepared, num_valid=num_valid,
-                       first_step=i * k, clock=clock)
-
-    def outer(state, i):
-        new = block(state, i)
-        return new, observe(params, config, new)
-
-    return jax.lax.scan(outer, state, jnp.arange(num_saves))
+    plan = integrate.Plan(num_saves, 1, "block")
+    final, outputs, _ = integrate.run(params, config, state, plan, observe, integrate.Stack(1),
+                                      num_valid=num_valid, start_time=start_time)
+    return final, outputs

@@ -133,7 +133,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from . import attitude, presets, simulator
+from . import attitude, integrate, presets, simulator
 from . import orbit as orbit_mod
 from ._files import write_text_atomic
 from .fieldio import comment_lines
@@ -822,6 +822,44 @@ def _rate_deg_s(state: SimState):
     return jnp.where(ok, jnp.sqrt(jnp.where(ok, sq, 1.0)), 0.0), jnp.abs(w)
 
 
+class _MemberReducer:
+    """What a sweep member keeps of its samples (:func:`hystjax.integrate.run`): per orbit the
+    largest and smallest off-vertical angle and the largest rates (reset at each orbit's end),
+    and over the run the deepest stack and the two settling accumulators (thresholds in deg and
+    deg/s, window the orbit period in s)."""
+
+    def __init__(self, threshold_deg, rate_threshold_deg_s, period_s, dtype):
+        self._thr_a, self._thr_r, self._period = threshold_deg, rate_threshold_deg_s, period_s
+        ninf, pinf = jnp.asarray(-jnp.inf, dtype), jnp.asarray(jnp.inf, dtype)
+        self._fresh = {"max_ang": ninf, "min_ang": pinf, "max_rate": ninf,
+                       "max_axes": jnp.full(3, ninf)}
+        self._dtype = dtype
+
+    def start(self, first):
+        """The accumulator with the sample at the initial state folded in."""
+        acc = dict(self._fresh, depth=first["depth"], settle_a=settle_init(self._dtype),
+                   settle_r=settle_init(self._dtype))
+        return self.update(acc, first)
+
+    def init(self, shapes):
+        raise TypeError("a sweep member's accumulator starts from its initial sample (start)")
+
+    def update(self, acc, x):
+        return {
+            "max_ang": jnp.maximum(acc["max_ang"], x["ang"]),
+            "min_ang": jnp.minimum(acc["min_ang"], x["ang"]),
+            "max_rate": jnp.maximum(acc["max_rate"], x["rate"]),
+            "max_axes": jnp.maximum(acc["max_axes"], x["axes"]),
+            "depth": jnp.maximum(acc["depth"], x["depth"]),
+            "settle_a": settle_update(acc["settle_a"], x["t"], x["ang"], self._thr_a, self._period),
+            "settle_r": settle_update(acc["settle_r"], x["t"], x["rate"], self._thr_r, self._period),
+        }
+
+    def emit(self, acc):
+        out = (acc["max_ang"], acc["min_ang"], acc["max_rate"], acc["max_axes"])
+        return dict(acc, **self._fresh), out
+
+
 def simulate_member(base: Base, static: _Static, d: Draws) -> dict:
     """Run one member for ``static.orbits`` whole orbits and ``static.tail_blocks`` more blocks
     and reduce its samples to :data:`MEMBER_FIELDS` (pure; vmap it over ``d``). The tail's
@@ -832,55 +870,25 @@ def simulate_member(base: Base, static: _Static, d: Draws) -> dict:
     state = member_initial_state(params, config, d)
     period, thr_a, thr_r = base.period_s, base.angle_threshold_deg, base.rate_threshold_deg_s
 
-    prepared = simulator.prepare(params, config)
-    k = config.steps_per_save
-
-    @jax.checkpoint
-    def block(s, i):
-        # with a shared orbit, the block's time from its index: one number for all members
-        clock = i * (k * config.dt) if static.shared_orbit else None
-        return simulator.advance(params, config, s, k, prepared=prepared, clock=clock)
-
-    def sample(s):
-        rate, axes = _rate_deg_s(s)
-        return off_vertical_deg(params, s), rate, axes
-
-    def absorb(acc, s):
-        """Fold one sample into the running maxima/minima and settling carries."""
-        ang, rate, axes = sample(s)
-        return {
-            "max_ang": jnp.maximum(acc["max_ang"], ang),
-            "min_ang": jnp.minimum(acc["min_ang"], ang),
-            "max_rate": jnp.maximum(acc["max_rate"], rate),
-            "max_axes": jnp.maximum(acc["max_axes"], axes),
-            "depth": jnp.maximum(acc["depth"], s.rods.depth),
-            "settle_a": settle_update(acc["settle_a"], s.t, ang, thr_a, period),
-            "settle_r": settle_update(acc["settle_r"], s.t, rate, thr_r, period),
-        }
-
     dtype = state.t.dtype
-    ninf, pinf = jnp.asarray(-jnp.inf, dtype), jnp.asarray(jnp.inf, dtype)
-    fresh = {"max_ang": ninf, "min_ang": pinf, "max_rate": ninf, "max_axes": jnp.full(3, ninf)}
-    acc0 = dict(
-        fresh, depth=state.rods.depth, settle_a=settle_init(dtype), settle_r=settle_init(dtype)
-    )
-    acc0 = absorb(acc0, state)  # the initial sample belongs to the first orbit
+    reducer = _MemberReducer(thr_a, thr_r, period, dtype)
 
-    def one_block(c, _):
-        s, acc, i = c
-        s = block(s, i)
-        return (s, absorb(acc, s), i + 1), None
+    def sample(params, config, s):
+        rate, axes = _rate_deg_s(s)
+        return {"ang": off_vertical_deg(params, s), "rate": rate, "axes": axes,
+                "depth": s.rods.depth, "t": s.t}
 
-    def one_orbit(carry, _):
-        (s, acc, i), _ = jax.lax.scan(one_block, carry, None, length=static.blocks_per_orbit)
-        emitted = (acc["max_ang"], acc["min_ang"], acc["max_rate"], acc["max_axes"])
-        return (s, dict(acc, **fresh), i), emitted
-
-    block0 = jnp.zeros((), jnp.int32)
-    whole, (env_max, env_min, env_rate, env_axes) = jax.lax.scan(
-        one_orbit, (state, acc0, block0), None, length=static.orbits
-    )
-    (final, acc, _), _ = jax.lax.scan(one_block, whole, None, length=static.tail_blocks)
+    acc0 = reducer.start(sample(params, config, state))  # the initial sample: the first orbit's
+    start = jnp.zeros((), dtype) if static.shared_orbit else None  # one clock for all members
+    orbits = integrate.Plan(static.orbits, static.blocks_per_orbit, "block")
+    whole, (env_max, env_min, env_rate, env_axes), acc = integrate.run(
+        params, config, state, orbits, sample, reducer, acc=acc0, start_time=start)
+    final = whole
+    if static.tail_blocks:
+        tail = integrate.Plan(1, static.tail_blocks, "block")
+        final, _, acc = integrate.run(
+            params, config, whole, tail, sample, reducer, acc=acc,
+            first_block=static.orbits * static.blocks_per_orbit, start_time=start)
     finite = jnp.all(
         jnp.stack(
             [
