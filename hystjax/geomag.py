@@ -22,6 +22,13 @@ Condon-Shortley phase).  The potential is evaluated in Cartesian form, which has
 singularity on the polar axis, so values *and derivatives* are exact at the poles:
 P_n^m(cos theta) cos/sin(m phi) = R_n^m(z/r) Re/Im[((x + i y)/r)^m], where
 R_n^m = P_n^m / sin^m(theta) is a polynomial in cos(theta) (see :func:`_harmonics`).
+
+The field B = -grad V is evaluated in closed form by Cunningham's recursion of the solid
+harmonics in Cartesian coordinates (Montenbruck & Gill, 2000, "Satellite Orbits", eqs. 3.29-3.33,
+written there for the gravity field), unrolled over the static degree: no trigonometric function,
+no division by sin(theta), and one fused kernel per batch of points (:func:`igrf_field_ecef`).
+:func:`igrf_potential_ecef` keeps the potential itself, whose automatic gradient the tests check
+the closed form against.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ import dataclasses
 import functools
 import importlib.resources
 import json
+import math
 
 import jax
 import jax.numpy as jnp
@@ -98,12 +106,18 @@ def igrf_coefficients(decimal_year, coeffs: IGRFCoefficients | None = None):
     """
     c = load_igrf() if coeffs is None else coeffs
     t = jnp.asarray(decimal_year, _float_dtype())
-    step = jnp.diff(c.epochs)[:, None, None]
-    g_rate = jnp.concatenate([jnp.diff(c.g, axis=0) / step, c.g_sv[None]])
-    h_rate = jnp.concatenate([jnp.diff(c.h, axis=0) / step, c.h_sv[None]])
-    k = jnp.clip(jnp.searchsorted(c.epochs, t, side="right") - 1, 0, c.epochs.shape[0] - 1)
-    dt = (t - c.epochs[k])[..., None, None]
-    return c.g[k] + g_rate[k] * dt, c.h[k] + h_rate[k] * dt
+    return _piecewise_linear(c.epochs, c.g, c.g_sv, t), _piecewise_linear(c.epochs, c.h, c.h_sv, t)
+
+
+def _piecewise_linear(epochs, values, last_rate, t):
+    """Values (..., *S) at times t (...,): linear between the epochs (E,) of ``values``
+    (E, *S), then ``last_rate`` (*S) per unit of t after the last epoch (the IGRF convention of
+    :func:`igrf_coefficients`)."""
+    step = jnp.diff(epochs).reshape((-1,) + (1,) * (values.ndim - 1))
+    rate = jnp.concatenate([jnp.diff(values, axis=0) / step, last_rate[None]])
+    k = jnp.clip(jnp.searchsorted(epochs, t, side="right") - 1, 0, epochs.shape[0] - 1)
+    dt = (t - epochs[k]).reshape(jnp.shape(t) + (1,) * (values.ndim - 1))
+    return values[k] + rate[k] * dt
 
 
 @functools.lru_cache(maxsize=None)
@@ -160,26 +174,160 @@ def _potential(position_km, g, h):
     return REFERENCE_RADIUS_KM * jnp.sum(radial * jnp.sum(terms, axis=-1), axis=-1)
 
 
+def _checked(coeffs, max_degree):
+    """The coefficients to use (the packaged ones when ``coeffs`` is None), checking that
+    ``max_degree`` (static) is within their degree."""
+    c = load_igrf() if coeffs is None else coeffs
+    if not 1 <= max_degree <= c.degree:
+        raise ValueError(f"max_degree must be in 1..{c.degree}, got {max_degree}")
+    return c
+
+
+def _truncated(decimal_year, max_degree, coeffs):
+    """(g, h) at ``decimal_year`` (years), nT, cut to ``max_degree`` (static, checked)."""
+    c = _checked(coeffs, max_degree)
+    g, h = igrf_coefficients(decimal_year, c)
+    return g[..., : max_degree + 1, : max_degree + 1], h[..., : max_degree + 1, : max_degree + 1]
+
+
+def igrf_potential_ecef(position_km, decimal_year, *, max_degree: int = 13,
+                        coeffs: IGRFCoefficients | None = None):
+    """IGRF internal potential V (...,) in nT km at Earth-fixed ``position_km`` (..., 3) in km
+    and ``decimal_year`` (...,) in years (module docstring); the field is -grad V."""
+    g, h = _truncated(decimal_year, max_degree, coeffs)
+    return _potential(jnp.asarray(position_km, _float_dtype()), g, h)
+
+
+@functools.lru_cache(maxsize=None)
+def _cunningham_tables(n_max: int):
+    """The linear map from the Schmidt coefficients to the weights of the field sums, and the
+    coefficients of the recursion, laid out by order m (rows) and degree n = m + j (columns).
+
+    Montenbruck & Gill (2000) eq. 3.33 writes each Cartesian component of grad V as a sum over
+    the solid harmonics V_{n'm'}, W_{n'm'} of degree n' = n + 1 (2 <= n' <= N + 1) with weights
+    linear in the *unnormalised* coefficients; the Schmidt ones convert as
+    g_unnorm = g sqrt(2 (n-m)! / (n+m)!) for m > 0.  Returns ``to_v``, ``to_w`` (3, M, M,
+    2 (N+1)^2) with M = N + 2, mapping [g.ravel(), h.ravel()] to the weight of V_{m+j, m} (of
+    W_{m+j, m}) in component (x, y, z) of grad V, and ``alpha``, ``beta`` (M, M), the
+    coefficients (2n-1)/(n-m) and (n+m-1)/(n-m) of eq. 3.30 at n = m + j (zero beyond N + 1).
+    """
+    size, width = (n_max + 1) ** 2, n_max + 2
+    to_v = np.zeros((3, width, width, 2 * size))
+    to_w = np.zeros((3, width, width, 2 * size))
+    for n in range(1, n_max + 1):
+        for m in range(n + 1):
+            c = n * (n_max + 1) + m  # g[n, m] in the flattened (g, h)
+            s = size + c  # h[n, m]
+            k = 1.0 if m == 0 else math.sqrt(2.0 * math.factorial(n - m) / math.factorial(n + m))
+            up, same = (m + 1, n - m), (m, n + 1 - m)  # V_{n+1,m+1}, V_{n+1,m} as (order, j)
+            if m == 0:  # eq. 3.33, m = 0
+                to_v[(0, *up, c)] -= k
+                to_w[(1, *up, c)] -= k
+            else:  # eq. 3.33, m > 0
+                f = (n - m + 2) * (n - m + 1)
+                down = (m - 1, n + 2 - m)  # V_{n+1,m-1}
+                to_v[(0, *up, c)] -= 0.5 * k
+                to_w[(0, *up, s)] -= 0.5 * k
+                to_v[(0, *down, c)] += 0.5 * f * k
+                to_w[(0, *down, s)] += 0.5 * f * k
+                to_w[(1, *up, c)] -= 0.5 * k
+                to_v[(1, *up, s)] += 0.5 * k
+                to_w[(1, *down, c)] -= 0.5 * f * k
+                to_v[(1, *down, s)] += 0.5 * f * k
+            to_v[(2, *same, c)] -= (n - m + 1) * k
+            to_w[(2, *same, s)] -= (n - m + 1) * k
+    m, j = np.meshgrid(np.arange(width), np.arange(width), indexing="ij")
+    n = m + j
+    inside = (j >= 1) & (n <= n_max + 1)
+    alpha = np.where(inside, (2 * n - 1) / np.maximum(j, 1), 0.0)
+    beta = np.where(inside, (n + m - 1) / np.maximum(j, 1), 0.0)
+    return to_v, to_w, alpha, beta
+
+
+def _field_from_weights(x, y, z, weight_v, weight_w, n_max: int):
+    """B = -grad V (..., 3) in nT at Earth-fixed x, y, z (km) from the weights of
+    :func:`_cunningham_tables` (..., 3, M, M).
+
+    Cunningham's recursion (Montenbruck & Gill eqs. 3.29-3.31, unnormalised, no Condon-Shortley
+    phase, a the reference radius), one order m at a time (a ``lax.scan`` over m, the degrees
+    unrolled inside): the sectoral harmonics V_00 = a / r, W_00 = 0,
+    V_{m+1,m+1} = (2m+1) (x a/r^2 V_mm - y a/r^2 W_mm),
+    W_{m+1,m+1} = (2m+1) (x a/r^2 W_mm + y a/r^2 V_mm), carried from one order to the next, and
+    down each order V_nm = (2n-1)/(n-m) z a/r^2 V_{n-1,m} - (n+m-1)/(n-m) a^2/r^2 V_{n-2,m}
+    (W alike), each harmonic added to the three sums as soon as it is made.  The loop over
+    orders keeps the compiled kernel small, whatever XLA fuses it with.
+    """
+    _, _, alpha, beta = _cunningham_tables(n_max)
+    a = REFERENCE_RADIUS_KM
+    inv = 1.0 / (x * x + y * y + z * z)
+    rho, xi, eta, zeta = a * a * inv, x * a * inv, y * a * inv, z * a * inv
+
+    def order(carry, xs):
+        v_mm, w_mm, *sums = carry
+        m, alpha_m, beta_m, weight_vm, weight_wm = xs
+        for sectoral, weights in ((v_mm, weight_vm), (w_mm, weight_wm)):
+            previous, current = 0.0, sectoral
+            for j in range(n_max + 2):
+                if j:
+                    previous, current = current, alpha_m[j] * zeta * current - beta_m[j] * rho * previous
+                for i in range(3):
+                    sums[i] = sums[i] + weights[..., i, j] * current
+        factor = 2.0 * m + 1.0
+        return (factor * (xi * v_mm - eta * w_mm), factor * (xi * w_mm + eta * v_mm), *sums), None
+
+    zero = jnp.zeros_like(x)
+    xs = (jnp.arange(n_max + 2, dtype=x.dtype), jnp.asarray(alpha, x.dtype), jnp.asarray(beta, x.dtype),
+          jnp.moveaxis(weight_v, -2, 0), jnp.moveaxis(weight_w, -2, 0))
+    (_, _, *sums), _ = jax.lax.scan(order, (a * jnp.sqrt(inv), zero, zero, zero, zero), xs)
+    return -jnp.stack(sums, -1)
+
+
+def _weight_tables(c: IGRFCoefficients, max_degree: int):
+    """The weights of :func:`_field_from_weights` at each epoch of ``c`` (E, 3, M, M) and after
+    the last one per year (3, M, M), for V and for W.  The weights are linear in the
+    coefficients, so they follow the coefficients' piecewise-linear time dependence exactly."""
+    to_v, to_w, _, _ = _cunningham_tables(max_degree)
+    cut = slice(0, max_degree + 1)
+
+    def flat(g, h):
+        g, h = g[..., cut, cut], h[..., cut, cut]
+        return jnp.concatenate([g.reshape(*g.shape[:-2], -1), h.reshape(*h.shape[:-2], -1)], -1)
+
+    table, rate = flat(c.g, c.h), flat(c.g_sv, c.h_sv)
+    return tuple((jnp.einsum("cmjk,...k->...cmj", jnp.asarray(t, table.dtype), table),
+                  jnp.einsum("cmjk,...k->...cmj", jnp.asarray(t, rate.dtype), rate))
+                 for t in (to_v, to_w))
+
+
+@functools.lru_cache(maxsize=None)
+def _packaged_weight_tables(dtype: str, max_degree: int):
+    """:func:`_weight_tables` of the packaged coefficients, computed once per dtype and degree."""
+    with jax.ensure_compile_time_eval():  # concrete arrays even if first called under jit
+        return _weight_tables(load_igrf(), max_degree)
+
+
 def igrf_field_ecef(position_km, decimal_year, *, max_degree: int = 13,
                     coeffs: IGRFCoefficients | None = None):
     """IGRF main field B = -grad V (..., 3) in nT, Earth-fixed frame, at ``position_km`` (..., 3).
 
     ``position_km``: Earth-fixed (geocentric Cartesian) position in km, any nonzero radius;
     ``decimal_year`` (...,) in years, broadcast against the position's leading axes;
-    ``max_degree`` (static) truncates the expansion at degree 1 <= N <= 13.  The gradient of the
-    Cartesian potential (module docstring) is taken by automatic differentiation, so it is exact
-    and smooth on the polar axis, and so are its own derivatives.
+    ``max_degree`` (static) truncates the expansion at degree 1 <= N <= 13.  The gradient is in
+    closed form (module docstring), a polynomial in x/r^2, y/r^2, z/r^2 and a/r: exact and smooth
+    on the polar axis, and so are its own derivatives.
     """
-    c = load_igrf() if coeffs is None else coeffs
-    if not 1 <= max_degree <= c.degree:
-        raise ValueError(f"max_degree must be in 1..{c.degree}, got {max_degree}")
-    g, h = igrf_coefficients(decimal_year, c)
-    g, h = g[..., : max_degree + 1, : max_degree + 1], h[..., : max_degree + 1, : max_degree + 1]
+    c = _checked(coeffs, max_degree)
+    if coeffs is None:
+        tables = _packaged_weight_tables(np.dtype(_float_dtype()).name, max_degree)
+    else:
+        tables = _weight_tables(c, max_degree)
+    t = jnp.asarray(decimal_year, _float_dtype())
+    weight_v, weight_w = (_piecewise_linear(c.epochs, table, rate, t) for table, rate in tables)
     position = jnp.asarray(position_km, _float_dtype())
-    shape = jnp.broadcast_shapes(position.shape[:-1], g.shape[:-2])
+    shape = jnp.broadcast_shapes(position.shape[:-1], weight_v.shape[:-3])
     position = jnp.broadcast_to(position, shape + (3,))
-    # Each V[i] depends on position[i] only, so the gradient of the sum is the batch of gradients.
-    return -jax.grad(lambda p: jnp.sum(_potential(p, g, h)))(position)
+    x, y, z = (position[..., i] for i in range(3))
+    return _field_from_weights(x, y, z, weight_v, weight_w, max_degree)
 
 
 def spherical_basis(colatitude_rad, longitude_rad):

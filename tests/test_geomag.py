@@ -224,3 +224,21 @@ def test_packaged_json():
     tool = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tool)
     assert tool.to_json(*tool.read_shc(shc), shc.name) == DATA.read_text()
+
+
+def test_closed_form_field_is_minus_the_gradient_of_the_potential():
+    """The closed-form sums (Cunningham's recursion, Montenbruck & Gill eq. 3.33) against the
+    automatic gradient of the potential, an independent recursion (Schmidt, in R_n^m), at every
+    truncation degree, on the polar axis and with one date per point."""
+    rng = np.random.default_rng(11)
+    r, theta, phi, years = random_points(rng, n=200, r_max=40000.0)
+    positions = ecef(r, theta, phi)
+    positions[:2] = [[0.0, 0.0, 7000.0], [0.0, 0.0, -A]]
+    for degree in (1, 2, 5, 13):
+        got = np.asarray(field_ecef(positions, years, max_degree=degree))
+        def potential(p, t, degree=degree):
+            return geomag.igrf_potential_ecef(p, t, max_degree=degree)
+
+        want = -np.asarray(jax.jit(jax.vmap(jax.grad(potential)))(positions, years))
+        scale = np.linalg.norm(want, axis=-1, keepdims=True)
+        assert np.all(np.abs(got - want) < 1e-12 * scale), (degree, np.abs(got - want).max())
