@@ -135,12 +135,26 @@ def run(
         partial.write_text(comment_lines(comments or {}) + header + "\n"
                            + _format_rows(cols_header, 0, 1))
     bar = _progress(chunks, progress)
+
+    def launch(state, start):
+        n_valid = min(chunk_steps, num_steps - start)
+        return n_valid, _chunk_runner(params, config, state, num_saves=chunk_saves,
+                                      num_valid=n_valid)
+
     done = 0
+    stop = False
     try:
-        for _ in range(chunks):
-            n_valid = min(chunk_steps, num_steps - done)
-            state, obs = _chunk_runner(params, config, state, num_saves=chunk_saves,
-                                       num_valid=n_valid)
+        pending = launch(state, 0)
+        for c in range(chunks):
+            n_valid, (next_state, obs) = pending
+            if c + 1 < chunks:
+                # queue the next chunk first: XLA runs it while this one's rows are copied out
+                # and written (JAX dispatches asynchronously)
+                try:
+                    pending = launch(next_state, done + n_valid)
+                except KeyboardInterrupt:
+                    stop = True  # write the chunk in hand, then stop
+            state = next_state
             n_rows = math.ceil(n_valid / k)
             obs = jax.tree_util.tree_map(lambda x: np.asarray(x)[:n_rows], obs)
             pieces.append(obs)
@@ -152,6 +166,8 @@ def run(
                     os.fsync(fh.fileno())
             rows += n_rows
             bar.update(1)
+            if stop:
+                raise KeyboardInterrupt
             if not np.all(np.isfinite(np.asarray(state.omega))):
                 break  # no point in integrating NaNs; the health check reports it
     except KeyboardInterrupt:
