@@ -878,13 +878,14 @@ def simulate_member(base: Base, static: _Static, d: Draws) -> dict:
         return {"ang": off_vertical_deg(params, s), "rate": rate, "axes": axes,
                 "depth": s.rods.depth, "t": s.t}
 
-    acc0 = reducer.start(sample(params, config, state))  # the initial sample: the first orbit's
+    first = sample(params, config, state)
+    acc0 = reducer.start(first)  # the initial sample belongs to the first orbit
     start = jnp.zeros((), dtype) if static.shared_orbit else None  # one clock for all members
     orbits = integrate.Plan(static.orbits, static.blocks_per_orbit, "block")
     whole, (env_max, env_min, env_rate, env_axes), acc = integrate.run(
         params, config, state, orbits, sample, reducer, acc=acc0, start_time=start)
     final = whole
-    if static.tail_blocks:
+    if static.tail_blocks:  # the blocks after the last whole orbit: settling and depth only
         tail = integrate.Plan(1, static.tail_blocks, "block")
         final, _, acc = integrate.run(
             params, config, whole, tail, sample, reducer, acc=acc,
@@ -913,8 +914,8 @@ def simulate_member(base: Base, static: _Static, d: Draws) -> dict:
         "envelope_min_off_vertical_deg": env_min,
         "envelope_max_rate_deg_s": env_rate,
         "envelope_max_axis_rate_deg_s": env_axes,
-        "initial_off_vertical_deg": off_vertical_deg(params, state),
-        "initial_rate_deg_s": _rate_deg_s(state)[0],
+        "initial_off_vertical_deg": first["ang"],
+        "initial_rate_deg_s": first["rate"],
         "overflow_count": final.rods.overflow_count,
         "beyond_tip_count": final.rods.beyond_tip_count,
         "max_stack_depth": acc["depth"],
