@@ -39,6 +39,7 @@ import numpy as np
 
 from hystjax import geomag, simulator, sweep
 from hystjax import orbit as orbit_mod
+from hystjax.sweep import sharding
 
 TESTS = Path(__file__).resolve().parent.parent / "tests"
 sys.path.insert(0, str(TESTS))
@@ -61,7 +62,7 @@ def measure(batch: int, repeats: int = 3) -> dict:
     draws = jax.tree_util.tree_map(
         lambda x: np.concatenate([x, np.repeat(x[-1:], size - batch, 0)]), draws
     )
-    fn = sweep._runner(setup.static, mesh)
+    fn = sharding.runner(setup.static, mesh)
     t0 = time.perf_counter()
     compiled = fn.lower(setup.base, draws).compile()
     compile_s = time.perf_counter() - t0

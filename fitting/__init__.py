@@ -1,10 +1,11 @@
 """fitting: from measured B-H loops to hystjax reference-curve tables, and from observed motion
 to calibrated damping.
 
-* :mod:`fitting.readers` -- readers with one-line errors for the long CSV (``curve, kind, H, B``),
-  WebPlotDigitizer's multi-dataset export and raw test-rig recordings (drive-resistor voltage and
-  pickup EMF, turned into cycle-averaged loops with offset and drift removal), and deterministic
-  cleaning of digitized points with a report of what was dropped.
+* :mod:`fitting.workflow` -- :func:`fit_loops`: measured branches in, a table with its residuals by
+  stage and its provenance out, by one set of rules (the branches, the tip, the stages).
+* :mod:`fitting.readers` -- readers with one-line errors for the long CSV (``curve, kind, H, B``)
+  and WebPlotDigitizer's multi-dataset export, and deterministic cleaning of digitized points
+  with a report of what was dropped.
 * :mod:`fitting.ge1964` -- the GE report's pipeline (section 4.3.1, Appendix II): demagnetisation
   correction, translated constrained least squares, the 11-curve table with interpolated even
   curves, extrapolation and the horizontal top curve, the magnetization-curve parabola of
@@ -16,13 +17,16 @@ to calibrated damping.
 * :mod:`fitting.validation` -- held-out judgement of a table against that known model.
 * :mod:`fitting.datasheet` -- a rod's table from its material's Bs, Br, Hc and its length and
   diameter.
-* :mod:`fitting.rig` -- a table from rig recordings of a rod's major loop.
+* :mod:`fitting.rig` -- a table from test-rig recordings of a rod's major loop: the recordings
+  (drive-resistor voltage and pickup EMF) turned into cycle-averaged loops with offset and drift
+  removal, the Preisach model fitted to them, and the table's predicted loops.
 * :mod:`fitting.defaults` -- how the embedded tables of :mod:`hystjax.presets` are made.
 * :mod:`fitting.calibrate` -- damping calibration against an observed envelope (imported on
-  first use, so that ``python -m fitting.calibrate`` runs it cleanly).
+  first use); its worked case, Quetzal-1, is :mod:`fitting.cases.quetzal1`
+  (``python -m fitting.cases.quetzal1``).
 """
 
-from . import datasheet, ge1964, joint, readers, surrogate
+from . import datasheet, ge1964, joint, readers, rig, surrogate, workflow
 from .ge1964 import (
     build_table,
     demag_correct,
@@ -38,18 +42,22 @@ from .readers import (
     LoopFileError,
     LoopSet,
     read_long_csv,
-    read_rig_csv,
     read_wpd_csv,
 )
+from .rig import read_rig_csv
+from .workflow import FitInputError, FitResult, fit_loops
 
 __all__ = [
     "Branch",
     "CleaningReport",
+    "FitInputError",
+    "FitResult",
     "LoopFileError",
     "LoopSet",
     "build_table",
     "datasheet",
     "demag_correct",
+    "fit_loops",
     "fit_translated",
     "ge1964",
     "joint",
@@ -59,7 +67,9 @@ __all__ = [
     "read_wpd_csv",
     "readers",
     "residual_report",
+    "rig",
     "stretch",
     "stretch_factors",
     "surrogate",
+    "workflow",
 ]

@@ -202,7 +202,7 @@ def plot_fit(table, branches: Sequence, *, d_m: float | None = None,
 
 def plot_rig_loops(table, loops: Sequence, *, predictions: Sequence | None = None, path=None,
                    title: str | None = None):
-    """Rig recordings (:class:`fitting.readers.RigLoop`, applied field in Oe, B in G) against
+    """Rig recordings (:class:`fitting.rig.RigLoop`, applied field in Oe, B in G) against
     the steady loops ``table`` traces at their amplitudes (:func:`fitting.rig.predict_loop`,
     both with B centred on zero).
 

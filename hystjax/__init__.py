@@ -25,7 +25,7 @@ from .hysteresis import (
 )
 from .orbit import Orbit
 from .simulator import SimConfig, SimParams, SimState, Spacecraft, initial_state, observe, simulate, step
-from .trace import TraceResult, health_messages, initial_increment_of, trace, trace_from, warn_health
+from .tracing import TraceResult, health_messages, initial_increment_of, trace, trace_from, warn_health
 
 __version__ = "0.1.0"
 

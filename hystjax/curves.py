@@ -23,7 +23,6 @@ The argument X of every polynomial is in the file's H unit, B in the file's B un
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -33,8 +32,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import units
-from ._files import read_text_file, write_text_atomic  # noqa: F401  (write_text_atomic: public here)
+from . import _pytree, units
+from .textfiles import read_text_file, write_text_atomic  # noqa: F401  (write_text_atomic: public here)
 
 FORMAT_TAG = "hystjax-reference-curves/1"
 MIN_CURVES = 3
@@ -45,7 +44,7 @@ class CurvesFileError(ValueError):
     the file and the field at fault."""
 
 
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class ReferenceCurves:
     """A table of reference curves (GE report section 4.3.1), in oersted and gauss.
 
@@ -101,11 +100,6 @@ class ReferenceCurves:
         """Flux density (G) of reference curve ``curve_index`` (0-based) at translated field
         ``x_oe`` (Oe), eq. (2) of section 4.3.1."""
         return polyval(self.coefficients[curve_index], x_oe)
-
-
-jax.tree_util.register_dataclass(
-    ReferenceCurves, data_fields=["coefficients", "h_tip", "b_tip"], meta_fields=[]
-)
 
 
 def polyval(coefficients, x):

@@ -32,14 +32,13 @@ Units: SI (s, m, m/s, rad, T), epochs in days since J2000.0 as in :mod:`hystjax.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import geomag, vec3
+from . import _pytree, geomag, vec3
 from . import orbit as orbit_mod
 from .orbit import Orbit
 
@@ -61,7 +60,7 @@ class Environment(NamedTuple):
     c_ei: jax.Array
 
 
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class EnvironmentPlan:
     """What :func:`at` needs, computed once by :func:`plan`; all array fields follow the orbit's
     leading axes.
@@ -101,14 +100,7 @@ class EnvironmentPlan:
     moment_rate: jax.Array
     knot_times: jax.Array
     knot_rate_changes: jax.Array
-    field: str = "dipole"
-
-
-jax.tree_util.register_dataclass(
-    EnvironmentPlan,
-    data_fields=[f.name for f in dataclasses.fields(EnvironmentPlan) if f.name != "field"],
-    meta_fields=["field"],
-)
+    field: str = _pytree.static_field(default="dipole")
 
 
 def _dipole_coefficients():

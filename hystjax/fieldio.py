@@ -9,7 +9,7 @@ import os
 
 import numpy as np
 
-from ._files import read_text_file, write_text_atomic
+from .textfiles import read_text_file, write_text_atomic
 
 
 class FieldFileError(ValueError):

@@ -33,7 +33,6 @@ the closed form against.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import importlib.resources
 import json
@@ -42,6 +41,8 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from . import _pytree
 
 #: IGRF reference radius a (km).
 REFERENCE_RADIUS_KM = 6371.2
@@ -52,9 +53,7 @@ IGRF_VALID_YEARS = (1900.0, 2030.0)
 MU0 = 1.25663706212e-6
 
 
-@functools.partial(jax.tree_util.register_dataclass,
-                   data_fields=["epochs", "g", "h", "g_sv", "h_sv"], meta_fields=[])
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class IGRFCoefficients:
     """IGRF Gauss coefficients as a pytree.
 

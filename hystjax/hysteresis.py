@@ -55,14 +55,13 @@ Units: H in oersted (Oe), B in gauss (G), as in the report and in :class:`Refere
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from . import precision
+from . import _pytree, precision
 from .curves import ReferenceCurves, polyval
 
 #: Default stack capacity (entries per rod). Measured with ``benchmarks/bench_hysteresis.py`` on
@@ -79,7 +78,7 @@ DEFAULT_CAPACITY = 128
 _ROUNDING_ULPS = 16
 
 
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class RodState:
     """The hysteresis state of one rod (or, with leading batch axes, of many).
 
@@ -114,13 +113,6 @@ class RodState:
     def capacity(self) -> int:
         """Stack capacity (static)."""
         return self.stack_h.shape[-1]
-
-
-jax.tree_util.register_dataclass(
-    RodState,
-    data_fields=[f.name for f in dataclasses.fields(RodState)],
-    meta_fields=[],
-)
 
 
 def _safe_divide(num, den, fallback):

@@ -15,12 +15,13 @@ radians; epochs are days since J2000.0 (2000-01-01 12:00 UT).
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as _dt
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from . import _pytree
 
 MU_EARTH = 3.986004418e14  # m^3/s^2
 R_EARTH_EQ = 6378137.0  # m, WGS-84 equatorial radius
@@ -53,7 +54,7 @@ def gmst_rad(days_j2000):
     return jnp.deg2rad(jnp.mod(deg, 360.0))
 
 
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class Orbit:
     """Orbital elements at the epoch; all fields are arrays (trainable, vmappable).
 
@@ -143,11 +144,6 @@ class Orbit:
     def period(self):
         """Keplerian period, s."""
         return 2.0 * jnp.pi / self.mean_motion
-
-
-jax.tree_util.register_dataclass(
-    Orbit, data_fields=[f.name for f in dataclasses.fields(Orbit)], meta_fields=[]
-)
 
 
 def j2_raan_rate(a_m, e, inclination_rad):

@@ -13,13 +13,14 @@ from __future__ import annotations
 import copy
 import importlib.resources
 import math
+from typing import NamedTuple
 
 import jax.numpy as jnp
 
 from . import design
 from .curves import CurvesFile, ReferenceCurves, read_curves_file
 from .orbit import Orbit
-from .simulator import SimConfig, SimParams, Spacecraft
+from .simulator import SimConfig, SimParams, SimState, Spacecraft, initial_state
 
 INCH = 0.0254  # m
 
@@ -189,11 +190,30 @@ def get(name: str) -> dict:
     return copy.deepcopy(PRESETS[name])
 
 
-def build(preset: dict, *, curves: ReferenceCurves | None = None):
-    """Turn a preset into ``(params, config, initial, run)``.
+class Scenario(NamedTuple):
+    """A preset made ready to simulate (:func:`build`).
 
-    ``initial`` holds the keyword arguments of :func:`hystjax.simulator.initial_state` (SI),
-    ``run`` the number of orbits and saves. ``curves`` overrides the preset's table.
+    Attributes:
+        params: the trainable arrays (:class:`hystjax.SimParams`, SI).
+        config: the static settings (:class:`hystjax.SimConfig`).
+        initial: the keyword arguments of :func:`hystjax.simulator.initial_state` (rad, rad/s).
+        run: the preset's run settings (orbits, dt_s, steps_per_save, ...), as in the preset.
+    """
+
+    params: SimParams
+    config: SimConfig
+    initial: dict
+    run: dict
+
+    def initial_state(self) -> SimState:
+        """The state at t = 0 from ``initial`` (:func:`hystjax.simulator.initial_state`)."""
+        return initial_state(self.params, self.config, **self.initial)
+
+
+def build(preset: dict, *, curves: ReferenceCurves | None = None) -> Scenario:
+    """Turn a preset into a :class:`Scenario`: ``params``, ``config``, ``initial``, ``run``.
+
+    ``curves`` overrides the preset's table.
     """
     o, s, ini, run = preset["orbit"], preset["spacecraft"], preset["initial"], preset["run"]
     orbit = Orbit.from_altitudes(
@@ -225,4 +245,4 @@ def build(preset: dict, *, curves: ReferenceCurves | None = None):
         "yaw": ini["yaw_deg"] * deg,
         "rates_orbital": jnp.asarray(ini["rates_orbital_deg_s"], dtype=float) * deg,
     }
-    return SimParams(spacecraft=spacecraft, orbit=orbit), config, initial, dict(run)
+    return Scenario(SimParams(spacecraft=spacecraft, orbit=orbit), config, initial, dict(run))

@@ -15,8 +15,8 @@ import jax
 import numpy as np
 
 from . import simulator
-from ._files import write_text_atomic
 from .simulator import OUTPUT_UNITS, SimConfig, SimParams, SimState
+from .textfiles import write_text_atomic
 
 _AXES = ("x", "y", "z")
 

@@ -42,7 +42,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from . import attitude, vec3
+from . import _pytree, attitude, vec3
 from . import environment as env_mod
 from . import orbit as orbit_mod
 from .curves import ReferenceCurves
@@ -52,16 +52,8 @@ from .hysteresis import DEFAULT_CAPACITY, RodState, branches, init_rod, peek_rod
 OE_PER_TESLA = 1.0e4  # free-space field strength in Oe per tesla of flux density
 
 
-def _register(cls, meta=()):
-    jax.tree_util.register_dataclass(
-        cls,
-        data_fields=[f.name for f in dataclasses.fields(cls) if f.name not in meta],
-        meta_fields=list(meta),
-    )
-    return cls
 
-
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class Spacecraft:
     """The vehicle: all fields are arrays (trainable, vmappable).
 
@@ -88,18 +80,14 @@ class Spacecraft:
         return self.rod_axes.shape[-2]
 
 
-_register(Spacecraft)
 
-
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class SimParams:
     """Everything trainable: the spacecraft and the orbit."""
 
     spacecraft: Spacecraft
     orbit: orbit_mod.Orbit
 
-
-_register(SimParams)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,7 +132,7 @@ class SimConfig:
             raise ValueError(f"rod_update must be 'report' or 'stage', got {self.rod_update!r}")
 
 
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class SimState:
     """The pure-functional simulation state.
 
@@ -165,10 +153,8 @@ class SimState:
     work: jax.Array
 
 
-_register(SimState)
 
-
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class Prepared:
     """What a step needs that does not change in a run, computed once by :func:`prepare` (outside
     the integration loop, inside the caller's trace, so gradients flow through it).
@@ -181,8 +167,6 @@ class Prepared:
     environment: env_mod.EnvironmentPlan
     inverse_inertia: jax.Array
 
-
-_register(Prepared)
 
 
 def prepare(params: SimParams, config: SimConfig) -> Prepared:
@@ -337,16 +321,22 @@ def initial_state(
     params: SimParams,
     config: SimConfig,
     *,
-    roll=0.0,
-    pitch=0.0,
-    yaw=0.0,
+    roll=None,
+    pitch=None,
+    yaw=None,
+    q_orbital=None,
     rates_orbital=(0.0, 0.0, 0.0),
 ) -> SimState:
     """The state at t = 0 from an attitude and rates relative to the orbital frame.
 
     Args:
         roll, pitch, yaw: attitude relative to the orbital (local-vertical) frame, rad, in the
-            sense of :func:`hystjax.attitude.rpy_dcm` (zero: boom X up the local vertical).
+            sense of :func:`hystjax.attitude.rpy_dcm` (zero: boom X up the local vertical);
+            each defaults to 0.
+        q_orbital: instead of the angles, the attitude relative to the orbital frame as a unit
+            quaternion (4,), scalar first, orbital to body in the sense of
+            :func:`hystjax.attitude.dcm` (no conversion to angles, so it is exact at every
+            attitude, roll = +-90 deg included).
         rates_orbital: (3,) body angular velocity relative to the orbital frame, body axes, rad/s
             (zero: the body turns with the local vertical, once per orbit).
 
@@ -357,7 +347,14 @@ def initial_state(
     sc = params.spacecraft
     env = environment(params, config, 0.0)
     c_oi = orbit_mod.orbital_frame(env.r_eci, env.v_eci)
-    c_bi = attitude.rpy_dcm(jnp.asarray(roll), jnp.asarray(pitch), jnp.asarray(yaw)) @ c_oi
+    if q_orbital is None:
+        angles = [jnp.asarray(0.0 if a is None else a) for a in (roll, pitch, yaw)]
+        c_bo = attitude.rpy_dcm(*angles)
+    elif roll is None and pitch is None and yaw is None:
+        c_bo = attitude.dcm(jnp.asarray(q_orbital))
+    else:
+        raise ValueError("initial_state: give the attitude as roll/pitch/yaw or as q_orbital, not both")
+    c_bi = c_bo @ c_oi
     q = attitude.quat_from_dcm(c_bi)
     omega = jnp.asarray(rates_orbital) + c_bi @ orbit_mod.orbital_rate(env.r_eci, env.v_eci)
 

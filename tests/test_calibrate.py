@@ -15,6 +15,9 @@ import pytest
 
 import hystjax
 from fitting import calibrate as cal
+from fitting.calibrate._programs import _PROGRAMS
+from fitting.calibrate.fit import _scan_offsets
+from fitting.cases import quetzal1 as q1
 from hystjax import presets
 from hystjax.cli import main
 
@@ -101,7 +104,7 @@ def test_repeated_calibration_reuses_its_programs_and_new_data_do_not(tmp_path):
     other = cal.simulated_envelope({"rod_moment_scale": 1.3}, params, config, initial, "off_vertical",
                                    interval, 2, sample_s=60.0)
     np.testing.assert_array_equal(other, np.asarray(direct({"rod_moment_scale": 1.3})))
-    envelopes = [v for k, v in cal._PROGRAMS.items() if k[0] == "envelope" and k[1] == setup]
+    envelopes = [v for k, v in _PROGRAMS.items() if k[0] == "envelope" and k[1] == setup]
     assert len(envelopes) == 1 and envelopes[0]._cache_size() == 1
 
     obs = cal.Observations("off_vertical", interval, probe.segment, env, 0.2, "synthetic")
@@ -109,9 +112,9 @@ def test_repeated_calibration_reuses_its_programs_and_new_data_do_not(tmp_path):
     kw = {"adam_steps": 2, "learning_rate": 0.1, "lbfgs_steps": 0, "derivative": "secant",
           "sample_s": 60.0}
     first = cal.calibrate(params, config, initial, obs, spec, **kw)
-    kept = dict(cal._PROGRAMS)
+    kept = dict(_PROGRAMS)
     again = cal.calibrate(params, config, initial, obs, spec, **kw)
-    assert dict(cal._PROGRAMS) == kept  # nothing new was built
+    assert dict(_PROGRAMS) == kept  # nothing new was built
     (programs,) = [v for k, v in kept.items() if k[0] == "calibrate" and k[2] == setup]
     assert programs.residuals_and_jacobian._cache_size() == 1  # compiled once, run by both
     assert again.values == first.values and np.array_equal(again.cost, first.cost)
@@ -147,9 +150,9 @@ def test_repeated_calibration_reuses_its_programs_and_new_data_do_not(tmp_path):
 
 
 def test_scan_offsets_cover_the_box():
-    one = cal._scan_offsets(5, 1)
+    one = _scan_offsets(5, 1)
     np.testing.assert_allclose(one[:, 0], [-1.0, -0.5, 0.0, 0.5, 1.0])
-    many = cal._scan_offsets(33, 3)
+    many = _scan_offsets(33, 3)
     assert many.shape == (33, 3) and np.all(many[0] == 0) and np.all(np.abs(many) < 1)
     # a low-discrepancy fill: every octant of the box holds some of the 32 Halton points
     octants = {tuple(row) for row in (many[1:] > 0).astype(int)}
@@ -201,25 +204,25 @@ def test_quetzal1_pieces_are_the_papers_case():
     """The worked case's table is Alvarez et al. 2023 (about 25 deg/s per axis after deployment,
     3.5 deg/s a week later) in 12-h intervals, Z left out at the end; its release gives every
     axis a 25 deg/s envelope; its preset is quetzal1 apart from the release."""
-    obs = cal.quetzal1_observations()
+    obs = q1.quetzal1_observations()
     assert obs.quantity == "rates" and obs.interval_s == 12 * 3600.0
     t0, t1 = obs.times_s()
     assert t0.tolist() == [0.0, 156 * 3600.0] and t1[-1] == 7 * 86400.0
     np.testing.assert_array_equal(obs.values, [[25.0, 25.0, 25.0], [3.5, 3.5, np.nan]])
     assert np.isfinite(obs.values).sum() == 5 and obs.sigma[:, 0].tolist() == [2.0, 0.5]
-    x, y, z = cal.QUETZAL1_RELEASE_DEG_S
+    x, y, z = q1.QUETZAL1_RELEASE_DEG_S
     assert math.hypot(x, y) == pytest.approx(25.0) and z == 25.0 and x == -y
-    preset = cal.quetzal1_preset()
-    assert preset["initial"]["rates_orbital_deg_s"] == list(cal.QUETZAL1_RELEASE_DEG_S)
+    preset = q1.quetzal1_preset()
+    assert preset["initial"]["rates_orbital_deg_s"] == list(q1.QUETZAL1_RELEASE_DEG_S)
     assert dict(preset, initial=presets.get("quetzal1")["initial"]) == presets.get("quetzal1")
-    check = cal.quetzal1_settings(small=True)
+    check = q1.quetzal1_settings(small=True)
     assert check["truth"] == {"rod_moment_scale": 2.2}
     assert check["interval_s"] * check["intervals"] == 6 * 3600.0
-    small = cal.quetzal1_observations(small=True, final_deg_s=[24.0, 24.5, 23.0])
+    small = q1.quetzal1_observations(small=True, final_deg_s=[24.0, 24.5, 23.0])
     np.testing.assert_array_equal(small.values, [[25.0, 25.0, 25.0], [24.0, 24.5, 23.0]])
     assert small.segment.tolist() == [0, 5] and small.interval_s == 3600.0
     with pytest.raises(ValueError, match="final_deg_s"):
-        cal.quetzal1_observations(small=True)
+        q1.quetzal1_observations(small=True)
 
 
 GOOD = """# a comment

@@ -386,7 +386,7 @@ def test_plot_fit_shows_each_branch_numbers_the_curves_and_their_usable_ranges()
 def test_plot_rig_loops_shows_every_recording_and_its_area(curves):
     from fitting import rig
     from fitting.plots import plot_rig_loops
-    from fitting.readers import RigLoop
+    from fitting.rig import RigLoop
 
     loops = []
     for i, amp in enumerate((0.50, 0.52, 0.55)):

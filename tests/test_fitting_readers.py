@@ -11,18 +11,20 @@ from conftest import SHARED, shared_path
 
 from fitting.readers import (
     B_SATURATION_MAX_G,
-    MU0,
     Branch,
     LoopDataWarning,
     LoopFileError,
-    air_flux_factor,
     classify_name,
     clean_branch,
-    estimate_frequency,
     read_long_csv,
+    read_wpd_csv,
+)
+from fitting.rig import (
+    MU0,
+    air_flux_factor,
+    estimate_frequency,
     read_rig_csv,
     read_rig_recording,
-    read_wpd_csv,
     rig_loop,
 )
 

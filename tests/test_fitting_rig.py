@@ -9,7 +9,7 @@ import pytest
 from conftest import shared_path
 
 import hystjax
-from fitting import readers, rig, surrogate
+from fitting import rig, surrogate
 from fitting.readers import LoopDataWarning
 from hystjax import cli
 
@@ -27,7 +27,7 @@ def _loop(model, amp, n=200, noise=0.0, seed=0):
     b[: i_max + 1] = model.major_ascending(h[: i_max + 1], amp)
     b[i_max + 1:] = model.major_descending(h[i_max + 1:], amp)
     b = b + noise * rng.standard_normal(n)
-    return readers.RigLoop(source=f"synthetic {amp} Oe", h_oe=h, b_g=b, i_max=i_max, frequency_hz=1.0,
+    return rig.RigLoop(source=f"synthetic {amp} Oe", h_oe=h, b_g=b, i_max=i_max, frequency_hz=1.0,
                            n_cycles=1, pickup_sign=1, air_flux=0.0, drift_g_per_s=0.0, closure=0.0)
 
 
@@ -60,7 +60,7 @@ def test_round_trip_predicts_a_smaller_loop_of_the_known_rod():
 
 def _rig_loops(numbers):
     folder = shared_path("data", "usst-rod-loops", "data-2021-11-29")
-    return [readers.read_rig_csv(folder / f"scope_{n}.csv") for n in numbers]
+    return [rig.read_rig_csv(folder / f"scope_{n}.csv") for n in numbers]
 
 
 def test_rig_table_predicts_the_other_amplitude_within_the_run_to_run_scatter():
@@ -202,7 +202,7 @@ def test_fit_command_rig_warns_of_a_cut_last_row(tmp_path, capsys, kind):
     one of the recording without that row (its tip is that recording's peak field)."""
     src = _source(kind, tmp_path)
     cut = _variant(src, tmp_path / "data-2021-11-29" / "scope_8.csv", _cut_last_ch2)
-    without = readers.read_rig_csv(_variant(src, tmp_path / "data-2021-11-29" / "scope_7.csv",
+    without = rig.read_rig_csv(_variant(src, tmp_path / "data-2021-11-29" / "scope_7.csv",
                                             lambda rows: rows[:-1]))
     out = tmp_path / "t.json"
     rc = cli.main(["fit", "--format", "rig", str(cut), "--out", str(out)])

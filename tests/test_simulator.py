@@ -622,3 +622,28 @@ def test_report_rod_constants():
     b_g, h_oe = 5000.0, 0.3
     torque_si = 2 * per_gauss * b_g * (h_oe * 1e-4)  # N m (free-space B = 1e-4 T per Oe)
     assert h_dc * (b_g / 1e3) * h_oe * 1.3558179483314004 == pytest.approx(torque_si, rel=1e-12)
+
+
+def test_initial_state_takes_an_orbital_frame_quaternion():
+    """q_orbital gives the state the angles give where both apply (to rounding), and stays exact
+    at roll = 90 deg, where roll/pitch/yaw lose a degree of freedom: a quarter turn about the
+    along-track axis P (body Y) turns the boom (body X) from the local vertical R to -Q, 90 deg
+    off vertical, and body Z from Q up to R (orbital axes R, P, Q)."""
+    params, config, _, _ = _nwl_build()
+    angles = dict(roll=0.3, pitch=-0.7, yaw=2.0)
+    q_bo = attitude.quat_from_dcm(attitude.rpy_dcm(*(jnp.asarray(a) for a in angles.values())))
+    by_angles = simulator.initial_state(params, config, **angles, rates_orbital=(1e-3, 0, 0))
+    by_q = simulator.initial_state(params, config, q_orbital=q_bo, rates_orbital=(1e-3, 0, 0))
+    np.testing.assert_allclose(attitude.dcm(by_q.q), attitude.dcm(by_angles.q), atol=1e-15)
+    np.testing.assert_allclose(by_q.omega, by_angles.omega, rtol=1e-14, atol=1e-18)
+    np.testing.assert_allclose(by_q.rods.b, by_angles.rods.b, rtol=1e-12)
+    half = math.sqrt(0.5)  # a quarter turn about body Y (= P at zero attitude)
+    state = simulator.initial_state(params, config, q_orbital=jnp.array([half, 0.0, half, 0.0]))
+    out = simulator.observe(params, config, state)
+    assert float(out["off_vertical"]) == pytest.approx(90.0, abs=1e-12)
+    env = simulator.environment(params, config, 0.0)
+    c_oi = orbit_mod.orbital_frame(env.r_eci, env.v_eci)
+    c_bo = attitude.dcm(state.q) @ c_oi.T
+    np.testing.assert_allclose(c_bo, [[0, 0, -1], [0, 1, 0], [1, 0, 0]], atol=1e-15)
+    with pytest.raises(ValueError, match="not both"):
+        simulator.initial_state(params, config, roll=0.1, q_orbital=q_bo)

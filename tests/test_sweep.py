@@ -22,6 +22,7 @@ import pytest
 from scipy import stats
 
 from hystjax import attitude, cli, presets, sweep
+from hystjax.sweep import plots as sweep_plots
 
 SMALL = {"orbits": 3, "dt_s": 60.0, "steps_per_save": 5, "capacity": 16}
 CLI_SMALL = [
@@ -292,13 +293,14 @@ def test_eight_fake_cpu_devices_give_the_same_numbers(reference, tmp_path):
         import jax, numpy as np
         jax.config.update("jax_enable_x64", True)
         from hystjax import sweep
+        from hystjax.sweep import sharding
         assert jax.device_count() == 8, jax.devices()
         spec = sweep.SweepSpec("nwl", n=6, seed=3, chunk=6, vary={VARY!r}, **{SMALL!r})
         result = sweep.run_sweep(spec, {str(tmp_path / "sweep8")!r}, progress=False, plots=False)
         assert result.manifest["devices"]["count"] == 8
         d = sweep.draw(spec, np.arange(6))
         setup = sweep.prepare(spec)
-        out = sweep._runner(setup.static, sweep.device_mesh())(
+        out = sharding.runner(setup.static, sweep.device_mesh())(
             setup.base, jax.tree_util.tree_map(lambda x: np.concatenate([x, x[:2]]), d))
         print("shards", len(out["final_amplitude_deg"].sharding.device_set))
     """)
@@ -676,7 +678,7 @@ def test_sweep_plots_fit_their_titles_and_count_in_integers(reference):
     members = dict(reference.members)
     members["settling_time_orbits"] = np.array([0.5, 1.2, 1.3, np.inf, 2.0, 0.1])
     summary = sweep.summarize(members, long)
-    title = sweep._title(summary)  # the default title: preset, size, seed and distributions
+    title = sweep_plots._title(summary)  # the default title: preset, size, seed and distributions
     assert len(title) > 200 and title.startswith("nwl: 6 members, 3 orbits, seed 3; attitude=rpy")
     figures = sweep.sweep_figures(members, summary)
     assert figures["envelopes.png"].axes[0].get_title().replace("\n", " ") == title

@@ -150,7 +150,7 @@ def _crossing_is_above_90():
 def test_the_numbers_in_the_prose_hold(ns):
     """Every number in the markdown is a section or equation number, a citation, or a value
     checked here against the code or the source it quotes."""
-    from fitting.calibrate import QUETZAL1_FLIGHT
+    from fitting.cases.quetzal1 import QUETZAL1_FLIGHT
 
     text = " ".join(" ".join(_cells("markdown").values()).split())
     quetzal = presets.get("quetzal1")

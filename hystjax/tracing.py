@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _pytree
 from .curves import ReferenceCurves
 from .hysteresis import DEFAULT_CAPACITY, RodState, init_rod, update_rod
 
 
-@dataclasses.dataclass(frozen=True)
+@_pytree.dataclass
 class TraceResult:
     """A traced field history.
 
@@ -38,11 +38,6 @@ class TraceResult:
     def beyond_tip_count(self) -> jax.Array:
         """Number of samples at or beyond the tip the rod was heading for (int32)."""
         return self.final.beyond_tip_count
-
-
-jax.tree_util.register_dataclass(
-    TraceResult, data_fields=["b", "depth", "direction", "final"], meta_fields=[]
-)
 
 
 def initial_increment_of(fields_oe) -> jax.Array:

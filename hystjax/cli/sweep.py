@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._cli_common import fail
+from ._common import fail
 
 DEFAULT_CHUNK = 64
 DEFAULT_OUT = "sweep"
@@ -169,8 +169,8 @@ def run(args) -> int:
                 f"--distributed: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
             )
 
-    from . import presets, sweep
-    from .hysteresis import DEFAULT_CAPACITY
+    from .. import presets, sweep
+    from ..hysteresis import DEFAULT_CAPACITY
 
     if args.preset not in presets.PRESETS:
         return fail(

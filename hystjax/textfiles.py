@@ -1,10 +1,13 @@
-"""Reading and writing text files with one-line errors and atomic replacement."""
+"""Text files for every reader and writer of the project: read with one-line errors, written by
+atomic replacement."""
 
 from __future__ import annotations
 
 import os
 import tempfile
 from pathlib import Path
+
+__all__ = ["read_text_file", "write_text_atomic"]
 
 
 def read_text_file(path: str | os.PathLike, error: type[Exception], *, bom: bool = True) -> str:

@@ -2,7 +2,7 @@
 traced loops match the measured loops of other runs.
 
 A rig such as the USST-RADSAT one (``../shared/data/usst-rod-loops``, read by
-:func:`fitting.readers.read_rig_csv`) drives the rod with a sinusoidal coil field and records one
+:func:`fitting.rig.read_rig_csv`) drives the rod with a sinusoidal coil field and records one
 symmetric loop: only the major loop, in the *applied* field (the rod's demagnetisation is
 already inside it: the loop is the rod's apparent loop, eq. 1 with the rod's own D_M). The
 GE table also needs reversal curves, which the rig does not record. This module therefore:
@@ -35,9 +35,10 @@ from scipy.optimize import least_squares
 
 from hystjax import ReferenceCurves
 
-from .ge1964 import build_table
-from .readers import Branch, LoopDataWarning, RigLoop
-from .surrogate import ASCENDING_BEGIN_FRACTIONS, PreisachModel, PreisachParams, _resample
+from ..ge1964 import build_table
+from ..readers import Branch, LoopDataWarning
+from ..surrogate import ASCENDING_BEGIN_FRACTIONS, PreisachModel, PreisachParams, _resample
+from .recordings import RigLoop
 
 __all__ = ["AMPLITUDE_TOLERANCE", "LoopModelFit", "LoopPrediction", "fit_loop_model",
            "predict_loop", "rig_table"]
@@ -96,7 +97,7 @@ def fit_loop_model(loops, *, h_tip_oe: float | None = None) -> LoopModelFit:
     """Identify the six Preisach parameters from measured symmetric loops.
 
     Args:
-        loops: a :class:`fitting.readers.RigLoop`, or ``(h_up, b_up, h_down, b_down)`` arrays
+        loops: a :class:`fitting.rig.RigLoop`, or ``(h_up, b_up, h_down, b_down)`` arrays
             (Oe, G) of the ascending (from -H_tip) and descending (from +H_tip) branches, or a
             list of either (repeated recordings, or several amplitudes): all are fitted at once,
             each as the model's symmetric loop at its own amplitude.

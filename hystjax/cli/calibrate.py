@@ -16,7 +16,7 @@ import math
 import sys
 from pathlib import Path
 
-from ._cli_common import fail
+from ._common import fail
 
 HELP_FIT = ("parameter to fit, NAME[=INITIAL[,LOWER,UPPER]] (empty bound: none); NAME one of "
             "rod_moment_scale, field_stretch, flux_stretch, residual_moment_x|y|z, inertia_xx|yy|zz|xy|xz|yz")
@@ -95,9 +95,9 @@ def run(args) -> int:
 
     from fitting import calibrate as cal
 
-    from . import presets
-    from ._files import write_text_atomic
-    from .curves import read_curves_file
+    from .. import presets
+    from ..curves import read_curves_file
+    from ..textfiles import write_text_atomic
 
     if args.preset not in presets.PRESETS:
         return fail(f"--preset {args.preset!r}: unknown; choose one of {', '.join(presets.PRESETS)}")

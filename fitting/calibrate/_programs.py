@@ -1,0 +1,38 @@
+"""The cache of compiled programs (envelopes and calibrations), kept for reuse between calls."""
+
+from __future__ import annotations
+
+import collections
+import hashlib
+
+import jax
+import numpy as np
+
+# Compiled programs, kept for reuse: a calibration or envelope repeated with the same layout and
+# the same data (a notebook cell run again) runs the programs compiled the first time. The data
+# are compiled in as constants, so a repeated call gives the same numbers bit for bit.
+_PROGRAMS: collections.OrderedDict = collections.OrderedDict()
+_PROGRAMS_KEPT = 8
+
+
+def _fingerprint(*trees) -> str:
+    """A digest of pytrees' structure and leaves (types, shapes, dtypes and bytes)."""
+    leaves, treedef = jax.tree_util.tree_flatten(trees)
+    h = hashlib.sha256(str(treedef).encode())
+    for leaf in leaves:
+        a = np.asarray(leaf)
+        h.update(f"{type(leaf).__name__}:{a.dtype}:{a.shape}:".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _cached_program(key, build):
+    """The program stored under ``key``, made by ``build()`` the first time (the last
+    :data:`_PROGRAMS_KEPT` are kept)."""
+    if key in _PROGRAMS:
+        _PROGRAMS.move_to_end(key)
+    else:
+        _PROGRAMS[key] = build()
+        while len(_PROGRAMS) > _PROGRAMS_KEPT:
+            _PROGRAMS.popitem(last=False)
+    return _PROGRAMS[key]

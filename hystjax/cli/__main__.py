@@ -1,0 +1,7 @@
+"""``python -m hystjax.cli``: the ``hystjax`` command."""
+
+import sys
+
+from . import main
+
+sys.exit(main())
