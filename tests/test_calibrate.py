@@ -32,6 +32,7 @@ def _nwl_problem():
     return params, config, initial, interval
 
 
+@pytest.mark.slow
 def test_calibration_recovers_known_rod_scale_and_residual_moment():
     """Identifiability: observations simulated with rod_moment_scale 0.7 and a residual moment
     of 0.5 A m^2 along the boom, plus 0.2 deg Gaussian noise, are fitted from (1, 0).
@@ -60,6 +61,7 @@ def test_calibration_recovers_known_rod_scale_and_residual_moment():
     assert abs(res.correlation[0, 1]) < 0.9 and res.correlation[0, 0] == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_scan_escapes_the_local_minimum_a_plain_fit_stops_in():
     """nwl over 3 orbits only (12 quarter-orbit maxima, 0.2 deg noise, truth 0.7): the misfit of
     rod_moment_scale has local minima (measured on a 0.02 grid: 0.70, 0.82, 0.86, 1.24, 1.28).
@@ -89,6 +91,7 @@ def test_scan_escapes_the_local_minimum_a_plain_fit_stops_in():
     assert res.to_dict()["scan"][3]["cost"] == pytest.approx(res.scan[3][1])
 
 
+@pytest.mark.slow
 def test_repeated_calibration_reuses_its_programs_and_new_data_do_not(tmp_path):
     """A calibration repeated with the same set-up and data (a notebook cell run again) runs the
     programs compiled the first time and gives the same numbers bit for bit; other observed
@@ -276,6 +279,7 @@ def test_bad_observation_files_give_one_line_errors(tmp_path, text, match):
     assert "\n" not in message and message.startswith(str(path))
 
 
+@pytest.mark.slow
 def test_cli_calibrate_runs_and_reports(tmp_path, capsys):
     params, _, _, _ = NWL
     interval = round(float(params.orbit.period) / 2 / 60.0) * 60.0

@@ -18,6 +18,8 @@ from matplotlib.figure import Figure
 from fitting import calibrate as cal
 from hystjax import design, presets
 
+pytestmark = pytest.mark.slow  # notebooks, fits, end-to-end runs
+
 NAME = "calibration.ipynb"
 OUT = "output/calibration"
 

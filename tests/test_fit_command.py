@@ -212,6 +212,7 @@ def noisy_surrogate(tmp_path, seed=0):
     return path
 
 
+@pytest.mark.slow
 def test_fit_command_joint_on_noisy_shuffled_digitized_data(tmp_path, capsys):
     """Digitized curves are noisy and unordered: the joint fit runs on the cleaned branches, does
     not trace them worse than the pipeline's table, and the residuals printed last are those of

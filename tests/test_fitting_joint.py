@@ -34,6 +34,8 @@ from analytic_loop import AnalyticLoop, make_curves
 import hystjax
 from fitting import ge1964, joint
 
+pytestmark = pytest.mark.slow  # notebooks, fits, end-to-end runs
+
 H_TIP, B_TIP = 0.5924, 9200.0
 LOOP = AnalyticLoop()
 LEVELS = np.linspace(-B_TIP, 0.9 * B_TIP, 10)

@@ -15,6 +15,8 @@ import notebook_runner
 import pytest
 from conftest import SHARED
 
+pytestmark = pytest.mark.slow  # notebooks, fits, end-to-end runs
+
 NAME = "fitting.ipynb"
 RIG = SHARED / "data" / "usst-rod-loops" / "data-2021-11-29"
 

@@ -75,6 +75,7 @@ def test_pipeline_table_predicts_held_out_histories(loops):
     assert mx < 0.03 * b_tip and rms < 0.01 * b_tip
 
 
+@pytest.mark.slow
 def test_worst_sample_names_the_branch_the_tracer_was_on(loops):
     """worst_sample: the largest error of the group, and the branch read from the stack agrees
     with the tracer itself (eq. 76 from that branch gives the traced B; the curve pair brackets

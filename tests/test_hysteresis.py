@@ -6,10 +6,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_tree_allclose
+from reference_hystor import trace_reference
 
 import hystjax
 from hystjax import curve_flux_density, init_rod, peek_flux_density, trace, update_rod
-from reference_hystor import trace_reference
 
 H_TIP = 0.5924
 B_TIP = 9200.0
@@ -419,10 +420,8 @@ def test_rods_branching_gradient_equals_the_full_path(curves):
 
     grad = jax.jit(jax.grad(loss, argnums=(0, 1)), static_argnums=2)
     g_short, g_full = grad(curves, fields, True), grad(curves, fields, False)
-    for a, b in zip(jax.tree_util.tree_leaves(g_short), jax.tree_util.tree_leaves(g_full)):
-        a, b = np.asarray(a), np.asarray(b)
-        assert np.all(np.isfinite(a))
-        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.max(np.abs(b)))
+    assert all(np.all(np.isfinite(leaf)) for leaf in jax.tree_util.tree_leaves(g_short))
+    assert_tree_allclose(g_short, g_full, rtol=1e-9, atol_of_max=1e-12)
 
 
 def _loss_setup(n=3000):

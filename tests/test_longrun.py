@@ -27,6 +27,7 @@ def _both(params, config, state):
             "ke": 0.5 * state.omega @ params.spacecraft.inertia @ state.omega}
 
 
+@pytest.mark.slow
 def test_driver_equals_plain_simulator():
     params, config, initial = _nwl(20.0, 3)
     plan = longrun.Plan(num_segments=4, blocks_per_segment=10)
@@ -73,6 +74,7 @@ def _long_loss(x):
     return jnp.mean(seg)
 
 
+@pytest.mark.slow
 def test_long_run_gradient_matches_central_differences_and_forward_mode():
     x = jnp.zeros(2)
     value, grad = jax.jit(jax.value_and_grad(_long_loss))(x)
@@ -90,6 +92,7 @@ def test_long_run_gradient_matches_central_differences_and_forward_mode():
     np.testing.assert_allclose(np.asarray(g_fwd), np.asarray(grad), rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_two_level_memory_grows_like_sqrt_of_steps():
     # the layout matters, not what a step computes: gravity gradient only keeps compiles short
     params, config, initial = _nwl(10.0, 10, magnetic=False)

@@ -212,6 +212,7 @@ def test_loop_penalty_gradient_matches_finite_differences():
         assert grad @ v == pytest.approx(fd, rel=1e-5, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_joint_fit_objective_includes_the_loop_penalty():
     """joint_fit's penalty at the starting table, with the other penalties' weights 0: the loop
     weight times the loop term, which history.terms reports."""

@@ -259,6 +259,7 @@ def test_parabolic_slide_of_eq_75_at_the_middle_of_a_branch():
 # the whole dynamics against an independent integrator
 
 
+@pytest.mark.slow
 def test_quetzal1_tumble_matches_an_independent_integrator():
     """quetzal1 with its rods' moment set to zero (magnet, gravity gradient, full inertia): 200 s of
     its 25 deg/s tumble by the simulator's RK4 against scipy's DOP853 at rtol 1e-11 on Euler's

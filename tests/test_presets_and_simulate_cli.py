@@ -99,6 +99,7 @@ def test_quetzal1_preset_builds_the_papers_spacecraft():
     np.testing.assert_allclose(np.linalg.norm(s0.omega), math.radians(25.0) * math.sqrt(3), rtol=1e-2)
 
 
+@pytest.mark.slow
 def test_simulate_command_writes_documented_outputs(tmp_path, capsys):
     out = tmp_path / "run"
     rc = main(["simulate", "--orbits", "0.5", "--out", str(out), "--no-progress"])

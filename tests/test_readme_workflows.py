@@ -51,6 +51,7 @@ def test_fit_and_trace(tmp_path, monkeypatch):
     assert float(ns["fit"].table.b_tip) == pytest.approx(1.15 * ns["fit"].b_tip_g, rel=1e-12)  # eq. 6
 
 
+@pytest.mark.slow
 def test_sweep_settling_times(tmp_path, monkeypatch):
     ns = _run(1, tmp_path, monkeypatch)
     settling = np.asarray(ns["result"].members["settling_time_orbits"])
@@ -58,6 +59,7 @@ def test_sweep_settling_times(tmp_path, monkeypatch):
     assert (tmp_path / "sweep-1000" / "summary.json").is_file()
 
 
+@pytest.mark.slow
 def test_calibrate_one_parameter(tmp_path, monkeypatch):
     ns = _run(2, tmp_path, monkeypatch)
     fitted = ns["fitted"]

@@ -24,6 +24,8 @@ from hystjax import presets, run, simulator
 from hystjax.cli import main
 from hystjax.plots import draw_series, new_figure, plot_attitude, unwrap_deg
 
+pytestmark = pytest.mark.slow  # notebooks, fits, end-to-end runs
+
 FAST = ["--dt", "60", "--steps-per-save", "5", "--no-progress"]
 ROOT = Path(__file__).resolve().parent.parent
 

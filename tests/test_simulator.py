@@ -395,6 +395,7 @@ def report_errors():
     return np.array([np.linalg.norm(_nwl_final_omega("report", dt) - ref) for dt in CONV_DTS])
 
 
+@pytest.mark.slow
 def test_report_variant_is_first_order(report_errors):
     err = report_errors
     pair = np.log2(err[:-1] / err[1:])
@@ -408,6 +409,7 @@ def test_report_variant_is_first_order(report_errors):
     assert pair[-1] >= 0.8
 
 
+@pytest.mark.slow
 def test_stage_variant_converges_faster_than_report(report_errors):
     ref = _nwl_final_omega("stage", CONV_REF_DT)
     err5 = np.linalg.norm(_nwl_final_omega("stage", 5.0) - ref)
@@ -462,6 +464,7 @@ def _final_sum_omega2(rates, rod0, roll, pitch):
     return jnp.sum(final.omega**2)
 
 
+@pytest.mark.slow
 def test_grad_matches_central_differences():
     params, _, initial, _ = _nwl_build()
     rates = jnp.array([1e-3, -5e-4, 2e-3])
@@ -546,6 +549,7 @@ def test_num_valid_stops_the_run_after_that_many_steps():
 # 7. IGRF field
 
 
+@pytest.mark.slow
 def test_igrf_field_differs_from_the_dipole_and_changes_the_motion():
     """field="igrf" reaches the rods and the dynamics (its values along an orbit are checked
     against ppigrf in test_oracles.test_simulator_field_along_an_orbit_matches_ppigrf)."""

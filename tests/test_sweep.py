@@ -226,6 +226,7 @@ def test_settling_time_on_synthetic_series():
 # invariance: chunk size, resume, device count, seed
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_chunk_size_or_resume(reference, tmp_path):
     out = tmp_path / "sweep"
     seen = []
@@ -288,6 +289,7 @@ def test_same_seed_same_numbers_other_seed_other_numbers(reference):
     )
 
 
+@pytest.mark.slow
 def test_eight_fake_cpu_devices_give_the_same_numbers(reference, tmp_path):
     script = textwrap.dedent(f"""
         import jax, numpy as np
@@ -359,6 +361,7 @@ def test_two_processes_through_jax_distributed_give_the_same_numbers(reference, 
     assert_same(multi.members, reference.members)
 
 
+@pytest.mark.slow
 def test_members_sharing_the_orbit_compute_it_once_and_get_their_own_runs():
     """Without drawn epochs the sweep takes every member's environment from the base orbit at
     the block's time, one number for all of them (``_Static.shared_orbit``); the program that
@@ -540,6 +543,7 @@ def fractional():
     return sweep.run_sweep(spec(orbits=2.5), progress=False)
 
 
+@pytest.mark.slow
 def test_fractional_orbits_keep_the_envelopes_of_the_whole_orbits(reference, fractional):
     setup = sweep.prepare(spec(orbits=2.5))
     assert setup.static.orbits == 2 and 2 * setup.static.tail_blocks == setup.blocks_per_orbit

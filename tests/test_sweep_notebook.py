@@ -16,6 +16,8 @@ from matplotlib.figure import Figure
 
 from hystjax import presets, sweep
 
+pytestmark = pytest.mark.slow  # notebooks, fits, end-to-end runs
+
 NAME = "sweep.ipynb"
 
 
