@@ -1,12 +1,13 @@
 """Simulator throughput and compile time, and the wall time of the default ``hystjax simulate``.
 Prints its figures.
 
-    python benchmarks/bench_simulator.py [--steps N] [--batch B] [--batch-steps M]
+    python benchmarks/bench_simulator.py [--steps N] [--batch B] [--batch-steps M] [--default-schedule]
 
 For the nwl preset (4 rods) with the dipole and with IGRF-14 (degree 13): simulated RK4 steps per
 second for one trajectory and for a vmapped batch of B trajectories, the compile time of each,
 and (unless --no-cli) the wall time of ``hystjax simulate`` with no arguments, cold (no
-compilation cache) and warm.
+compilation cache) and warm. XLA's sequential CPU schedule is selected first, as the ``hystjax``
+command does (:mod:`hystjax.xla_cpu`); ``--default-schedule`` keeps XLA's default.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
 from hystjax import presets, simulator  # noqa: E402
+from hystjax.xla_cpu import prefer_sequential_schedule  # noqa: E402
 
 
 def _bench(fn, *args):
@@ -43,7 +45,11 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--batch-steps", type=int, default=600)
     parser.add_argument("--no-cli", action="store_true")
+    parser.add_argument("--default-schedule", action="store_true",
+                        help="keep XLA's default CPU scheduler (see hystjax.xla_cpu)")
     args = parser.parse_args()
+    if not args.default_schedule:
+        prefer_sequential_schedule()  # as the hystjax command does, before the first computation
     print(f"jax {jax.__version__} on {jax.devices()[0].platform} ({jax.device_count()} device(s)), float64")
     for field in ("dipole", "igrf"):
         params, config, initial, _ = presets.build(presets.get("nwl"))
