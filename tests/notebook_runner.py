@@ -46,9 +46,11 @@ def assert_nbformat_4(name: str) -> None:
 
 
 class Run(dict):
-    """The namespace of the last run, with ``displayed``: {cell index: [displayed objects]}."""
+    """The namespace of the last run, with ``displayed``: {cell index: [displayed objects]} and
+    ``folder``: the folder it ran in (the notebook's relative paths start there)."""
 
     displayed: dict
+    folder: Path
 
 
 def _exec_cell(source: str, filename: str, namespace: dict, shown: list) -> None:
@@ -95,7 +97,17 @@ def run(name: str, tmp_path, monkeypatch, *, times: int = 2) -> Run:
         assert written is None or files == written, (
             f"{name}: the second run wrote other files: {sorted(files ^ written)}")
         written = files
+    namespace.folder = Path(tmp_path)
     return namespace
+
+
+def run_once_per_module(name: str, tmp_path_factory) -> Run:
+    """:func:`run` in a fresh folder with its own monkeypatch, for a module-scoped fixture."""
+    import pytest
+
+    folder = tmp_path_factory.mktemp(Path(name).stem + "-notebook")
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        return run(name, folder, monkeypatch)
 
 
 def figures(run: Run) -> dict:

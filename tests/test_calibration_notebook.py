@@ -31,10 +31,8 @@ def test_notebook_is_nbformat_4():
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """The notebook run twice in one folder; (the last run's namespace, the folder)."""
-    folder = tmp_path_factory.mktemp("calibration-notebook")
-    with pytest.MonkeyPatch.context() as mp:
-        ns = notebook_runner.run(NAME, folder, mp)
-    return ns, folder
+    ns = notebook_runner.run_once_per_module(NAME, tmp_path_factory)
+    return ns, ns.folder
 
 
 def test_identifiability(run):

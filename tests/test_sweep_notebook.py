@@ -28,11 +28,7 @@ def test_notebook_is_nbformat_4():
 @pytest.fixture(scope="module")
 def ns(tmp_path_factory):
     """The namespace of the notebook's second run (the first ran in the same folder)."""
-    folder = tmp_path_factory.mktemp("sweep-nb")
-    with pytest.MonkeyPatch.context() as monkeypatch:
-        run = notebook_runner.run(NAME, folder, monkeypatch)
-    run.folder = folder  # the notebook's paths are relative to it
-    return run
+    return notebook_runner.run_once_per_module(NAME, tmp_path_factory)
 
 
 def _cells(kind):
