@@ -52,7 +52,6 @@ from .hysteresis import DEFAULT_CAPACITY, RodState, branches, init_rod, peek_rod
 OE_PER_TESLA = 1.0e4  # free-space field strength in Oe per tesla of flux density
 
 
-
 @_pytree.dataclass
 class Spacecraft:
     """The vehicle: all fields are arrays (trainable, vmappable).
@@ -80,14 +79,12 @@ class Spacecraft:
         return self.rod_axes.shape[-2]
 
 
-
 @_pytree.dataclass
 class SimParams:
     """Everything trainable: the spacecraft and the orbit."""
 
     spacecraft: Spacecraft
     orbit: orbit_mod.Orbit
-
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,7 +150,6 @@ class SimState:
     work: jax.Array
 
 
-
 @_pytree.dataclass
 class Prepared:
     """What a step needs that does not change in a run, computed once by :func:`prepare` (outside
@@ -166,7 +162,6 @@ class Prepared:
 
     environment: env_mod.EnvironmentPlan
     inverse_inertia: jax.Array
-
 
 
 def prepare(params: SimParams, config: SimConfig) -> Prepared:
