@@ -116,11 +116,9 @@ def _fit_loops(args) -> int:
         workflow.check_settings(**settings)
     except workflow.FitInputError as exc:
         return fail(exc.spelled(_FLAGS.get))
-    out = Path(args.out)
-    if not out.resolve().parent.is_dir() or out.is_dir():
-        return fail(f"--out {out}: not a file in an existing folder")
-    if args.plot and (problem := plot_problem("--plot", args.plot)):
+    if problem := _output_problem(args):
         return fail(problem)
+    out = Path(args.out)
 
     loop_sets = []
     for path in args.inputs:
@@ -148,6 +146,17 @@ def _fit_loops(args) -> int:
     return 0
 
 
+def _output_problem(args) -> str | None:
+    """What is wrong with ``--out`` (not a file in an existing folder) or ``--plot``, as a
+    one-line message; None when nothing is."""
+    out = Path(args.out)
+    if not out.resolve().parent.is_dir() or out.is_dir():
+        return f"--out {out}: not a file in an existing folder"
+    if args.plot:
+        return plot_problem("--plot", args.plot)
+    return None
+
+
 #: The flag of each setting of :func:`fitting.workflow.fit_loops`, for its error messages.
 _FLAGS = {"degree": "--degree", "d_m": "--demag", "joint_steps": "--joint-steps",
           "stretch": "--stretch", "magnetization_curve": "--magnetization-curve"}
@@ -167,7 +176,7 @@ def _stretch_setting(text: str):
 def _fit_rig(args) -> int:
     """``hystjax fit --format rig``: rig recordings of the rod's major loop -> a Preisach model
     in the applied field -> generated reversal curves -> the GE table (fitting.rig)."""
-    from fitting import ge1964, rig
+    from fitting import ge1964, rig, workflow
 
     from ..curves import check_curves
 
@@ -179,13 +188,13 @@ def _fit_rig(args) -> int:
                         "loop in the applied field, in Oe and G")
     if args.rx_ohm is not None and not (math.isfinite(args.rx_ohm) and args.rx_ohm > 0):
         return fail(f"--rx-ohm {args.rx_ohm!r}: must be a positive resistance in ohm")
-    if not 2 <= args.degree <= 12:
-        return fail(f"--degree {args.degree}: must be between 2 and 12")
-    out = Path(args.out)
-    if not out.resolve().parent.is_dir() or out.is_dir():
-        return fail(f"--out {out}: not a file in an existing folder")
-    if args.plot and (problem := plot_problem("--plot", args.plot)):
+    try:
+        workflow.check_settings(degree=args.degree)
+    except workflow.FitInputError as exc:
+        return fail(exc.spelled(_FLAGS.get))
+    if problem := _output_problem(args):
         return fail(problem)
+    out = Path(args.out)
     loops = []
     for path in args.inputs:
         rx = args.rx_ohm
