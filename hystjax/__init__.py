@@ -4,7 +4,7 @@ hysteresis rods, built on the curve-tracing model of General Electric's HYSTOR s
 Units: the hysteresis model works in oersted (H) and gauss (B); see :mod:`hystjax.units`.
 """
 
-from . import attitude, design, geomag, orbit, presets, simulator, units
+from . import attitude, design, geomag, orbit, overrides, presets, simulator, units
 from .curves import (
     CurvesFile,
     CurvesFileError,
@@ -42,6 +42,7 @@ __all__ = [
     "initial_state",
     "observe",
     "orbit",
+    "overrides",
     "presets",
     "simulate",
     "simulator",

@@ -39,14 +39,14 @@ def test_calibration_recovers_known_rod_scale_and_residual_moment():
     Tolerance: within 3 Gauss-Newton sigma, and the scale within 5 % (measured: 0.7104 +/-
     0.017 and 0.574 +/- 0.19 A m^2, correlation -0.50)."""
     params, config, initial, interval = _nwl_problem()
-    truth = {"rod_moment_scale": 0.7, "residual_moment_x": 0.5}
+    truth = {"rod_moment_scale": 0.7, "residual_moment_x_A_m2": 0.5}
     probe = cal.Observations("off_vertical", interval, np.arange(24), np.ones((24, 1)))
     setup = cal.make_setup(config, probe, sample_s=60.0)
     clean = np.asarray(jax.jit(lambda v: cal.predict(v, params, initial, setup, probe.segment))(truth))
     noisy = clean + np.random.default_rng(0).normal(0.0, 0.2, clean.shape)
     obs = cal.Observations("off_vertical", interval, probe.segment, noisy, 0.2, "synthetic")
     specs = [cal.parameter(params, "rod_moment_scale"),
-             cal.parameter(params, "residual_moment_x", initial=0.0, scale=1.0)]
+             cal.parameter(params, "residual_moment_x_A_m2", initial=0.0, scale=1.0)]
     res = cal.calibrate(params, config, initial, obs, specs, adam_steps=5, learning_rate=0.1,
                         lbfgs_steps=15, sample_s=60.0, tol=1e-7)
     print("\n" + res.report())
@@ -179,7 +179,7 @@ def test_parameter_maps_act_on_the_traced_loop():
     np.testing.assert_allclose(traced("flux_stretch", 1.3, h), 1.3 * base, rtol=1e-10)
     # field stretch S: B_S(H) = B(H / S): the loop S times wider
     np.testing.assert_allclose(traced("field_stretch", 1.5, 1.5 * h), base, rtol=1e-9, atol=1e-6)
-    p = cal.apply_parameters(params, {"rod_moment_scale": 0.5, "inertia_xy": 1e-5, "residual_moment_z": 0.3})
+    p = cal.apply_parameters(params, {"rod_moment_scale": 0.5, "inertia_xy_kg_m2": 1e-5, "residual_moment_z_A_m2": 0.3})
     np.testing.assert_allclose(p.spacecraft.rod_moment_per_gauss, 0.5 * params.spacecraft.rod_moment_per_gauss)
     assert float(p.spacecraft.inertia[0, 1]) == float(p.spacecraft.inertia[1, 0]) == 1e-5
     assert float(p.spacecraft.residual_moment[2]) == 0.3
@@ -191,7 +191,7 @@ def test_parameter_maps_act_on_the_traced_loop():
 @pytest.mark.parametrize("lower,upper,initial", [(0.0, None, 0.3), (0.1, 2.0, 1.7), (None, 5.0, -2.0),
                                                  (None, None, 0.74)])
 def test_bounds_by_reparametrisation(lower, upper, initial):
-    p = cal.Parameter("residual_moment_z", initial, lower, upper)
+    p = cal.Parameter("residual_moment_z_A_m2", initial, lower, upper)
     u = p.to_free(initial)
     assert float(p.to_value(u)) == pytest.approx(initial, rel=1e-12)
     for far in (-40.0, 40.0):  # anywhere in free space stays inside the bounds

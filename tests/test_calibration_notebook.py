@@ -41,7 +41,7 @@ def test_identifiability(run):
     # the true scale within 3 Gauss-Newton sigma and within 5 %, the moment within 3 sigma
     true, fitted, sigma = 0.7, s["ident_values"]["rod_moment_scale"], s["ident_sigma"]["rod_moment_scale"]
     assert abs(fitted - true) < 3 * sigma and fitted == pytest.approx(true, rel=0.05)
-    assert abs(s["ident_values"]["residual_moment_x"] - 0.5) < 3 * s["ident_sigma"]["residual_moment_x"]
+    assert abs(s["ident_values"]["residual_moment_x_A_m2"] - 0.5) < 3 * s["ident_sigma"]["residual_moment_x_A_m2"]
     assert 0.1 < s["ident_rms_deg"] < 0.3  # the residuals are the 0.2 deg noise
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from hystjax.textfiles import read_text_file, write_text_atomic
 
-from .parameters import _AXES
+_AXES = ("x", "y", "z")
 
 _TIME_UNITS = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
 _RATE_UNITS = {"deg/s": 1.0, "rad/s": 180.0 / math.pi}

@@ -19,7 +19,8 @@ from pathlib import Path
 from ._common import fail
 
 HELP_FIT = ("parameter to fit, NAME[=INITIAL[,LOWER,UPPER]] (empty bound: none); NAME one of "
-            "rod_moment_scale, field_stretch, flux_stretch, residual_moment_x|y|z, inertia_xx|yy|zz|xy|xz|yz")
+            "rod_moment_scale, flux_stretch, field_stretch, residual_moment_x|y|z_A_m2, "
+            "inertia_xx|yy|zz|xy|xz|yz_kg_m2, inertia_xx|yy|zz_scale, epoch_offset_days (docs/calibration.md)")
 
 
 def add_parser(sub):
@@ -95,7 +96,7 @@ def run(args) -> int:
 
     from fitting import calibrate as cal
 
-    from .. import presets
+    from .. import overrides, presets
     from ..curves import read_curves_file
     from ..textfiles import write_text_atomic
 
@@ -142,7 +143,7 @@ def run(args) -> int:
     try:
         specs = []
         for name, x0, lo, hi in fits:
-            if name not in cal.PARAMETERS:
+            if overrides.ALIASES.get(name, name) not in cal.PARAMETERS:
                 raise ValueError(f"--fit {name!r}: unknown parameter; choose one of {', '.join(cal.PARAMETERS)}")
             specs.append(cal.parameter(params, name, initial=x0, lower=lo, upper=hi))
         cal.make_setup(config, observations, sample_s=args.sample)  # checks dt against the interval

@@ -58,8 +58,8 @@ def add_parser(sub) -> None:
         "rpy. "
         "FIELDS: attitude, roll_deg, pitch_deg, yaw_deg, rates_deg_s, rate_x_deg_s, rate_y_deg_s, "
         "rate_z_deg_s, inertia_xx_scale, inertia_yy_scale, inertia_zz_scale, rod_moment_scale, "
-        "residual_moment_x_A_m2, residual_moment_y_A_m2, residual_moment_z_A_m2, "
-        "epoch_offset_days.",
+        "flux_stretch, field_stretch, residual_moment_x_A_m2, residual_moment_y_A_m2, "
+        "residual_moment_z_A_m2, epoch_offset_days.",
     )
     p.add_argument("--preset", required=True, help="preset name: nwl or quetzal1")
     p.add_argument("--n", type=int, required=True, help="number of members")

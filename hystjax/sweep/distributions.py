@@ -36,9 +36,12 @@ FIELDS = {
     "residual_moment_y_A_m2": 14,
     "residual_moment_z_A_m2": 15,
     "epoch_offset_days": 16,
+    "flux_stretch": 17,
+    "field_stretch": 18,
 }
 
-_POSITIVE = ("inertia_xx_scale", "inertia_yy_scale", "inertia_zz_scale")
+_POSITIVE = ("inertia_xx_scale", "inertia_yy_scale", "inertia_zz_scale", "flux_stretch",
+             "field_stretch")
 _NON_NEGATIVE = ("rod_moment_scale",)
 _KINDS = {"const": 1, "uniform": 2, "normal": 2, "lognormal": 2, "loguniform": 2}
 _GRAMMAR = (

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _pytree, attitude, integrate, simulator
+from .. import _pytree, attitude, integrate, overrides, simulator
 from .. import orbit as orbit_mod
 from ..simulator import SimConfig, SimParams, SimState
 from .distributions import FIELDS, AttitudeDist, sample_so3, sample_vertical
@@ -45,8 +45,13 @@ class Draws:
         rates_deg_s: (3,) body rates relative to the orbital frame, body axes, deg/s.
         inertia_scale: (3,) factors on I_xx, I_yy, I_zz (I' = D I D, D = diag(sqrt(scale))).
         rod_moment_scale: factor on every rod's moment per gauss.
+        flux_stretch: F, factor on the table's B axis and B tip.
+        field_stretch: S, factor on the table's H axis and H tip.
         residual_moment_A_m2: (3,) fixed moment, body axes, A m^2.
         epoch_offset_days: added to the orbit's epoch, days.
+
+    All but the first three are the :class:`hystjax.overrides.Overrides` of the member
+    (:meth:`overrides`), in the vocabulary of :data:`hystjax.overrides.NAMES`.
     """
 
     member: jax.Array
@@ -54,8 +59,28 @@ class Draws:
     rates_deg_s: jax.Array
     inertia_scale: jax.Array
     rod_moment_scale: jax.Array
+    flux_stretch: jax.Array
+    field_stretch: jax.Array
     residual_moment_A_m2: jax.Array
     epoch_offset_days: jax.Array
+
+    def overrides(self, varied=None) -> overrides.Overrides:
+        """The member's changes to the base parameters. ``varied``: the names a sweep varies
+        (:data:`~hystjax.sweep.distributions.FIELDS`); the fields of the names it does not vary
+        are left None, so that under ``vmap`` they stay the base's, shared by every member.
+        None: every field."""
+        def pick(names, value):
+            return value if varied is None or any(n in varied for n in names) else None
+
+        return overrides.Overrides(
+            rod_moment_scale=pick(["rod_moment_scale"], self.rod_moment_scale),
+            flux_stretch=pick(["flux_stretch"], self.flux_stretch),
+            field_stretch=pick(["field_stretch"], self.field_stretch),
+            residual_moment_A_m2=pick([f"residual_moment_{a}_A_m2" for a in "xyz"],
+                                      self.residual_moment_A_m2),
+            inertia_scale=pick([f"inertia_{a}{a}_scale" for a in "xyz"], self.inertia_scale),
+            epoch_offset_days=pick(["epoch_offset_days"], self.epoch_offset_days),
+        )
 
 
 def _draw_one(spec_vary, defaults, seed_key, member):
@@ -94,6 +119,8 @@ def _draw_one(spec_vary, defaults, seed_key, member):
         rates_deg_s=rates,
         inertia_scale=inertia,
         rod_moment_scale=scalar("rod_moment_scale", 1.0),
+        flux_stretch=scalar("flux_stretch", 1.0),
+        field_stretch=scalar("field_stretch", 1.0),
         residual_moment_A_m2=residual,
         epoch_offset_days=scalar("epoch_offset_days", 0.0),
     )
@@ -161,21 +188,15 @@ def draw(spec: SweepSpec, members) -> Draws:
 # One member, reduced on the fly
 
 
-def member_params(base: SimParams, d: Draws, *, shared_orbit: bool = False) -> SimParams:
-    """The member's parameters: the base with its inertia, rod, residual and epoch draws (the
-    base's orbit itself with ``shared_orbit``, when the epoch is not drawn)."""
-    sc = base.spacecraft
-    root = jnp.sqrt(d.inertia_scale)
-    spacecraft = dataclasses.replace(
-        sc,
-        inertia=sc.inertia * root[:, None] * root[None, :],
-        rod_moment_per_gauss=sc.rod_moment_per_gauss * d.rod_moment_scale,
-        residual_moment=d.residual_moment_A_m2,
-    )
-    orbit = base.orbit
-    if not shared_orbit:
-        orbit = dataclasses.replace(orbit, epoch=orbit.epoch + d.epoch_offset_days)
-    return SimParams(spacecraft=spacecraft, orbit=orbit)
+def member_params(base: SimParams, d: Draws, *, shared_orbit: bool = False,
+                  varied=None) -> SimParams:
+    """The member's parameters: :func:`hystjax.overrides.apply` of its draws
+    (:meth:`Draws.overrides`, with ``varied``) to the base (the base's orbit itself with
+    ``shared_orbit``, when the epoch is not drawn)."""
+    o = d.overrides(varied)
+    if shared_orbit:
+        o = dataclasses.replace(o, epoch_offset_days=None)
+    return overrides.apply(base, o)
 
 
 def member_initial_state(params: SimParams, config: SimConfig, d: Draws) -> SimState:
@@ -246,7 +267,7 @@ def simulate_member(base: Base, static: _Static, d: Draws) -> dict:
     samples feed the settling tests, the stack depth and the health counters; the per-orbit
     envelopes and the ``final_*`` results cover the whole orbits only."""
     config = static.config
-    params = member_params(base.params, d, shared_orbit=static.shared_orbit)
+    params = member_params(base.params, d, shared_orbit=static.shared_orbit, varied=static.varied)
     state = member_initial_state(params, config, d)
     period, thr_a, thr_r = base.period_s, base.angle_threshold_deg, base.rate_threshold_deg_s
 
@@ -356,6 +377,8 @@ MEMBER_FIELDS = {
     "rates_deg_s": ("deg/s", "(3,) initial body rates relative to the orbital frame"),
     "inertia_scale": ("1", "(3,) factors on I_xx, I_yy, I_zz"),
     "rod_moment_scale": ("1", "factor on the rods' moment per gauss"),
+    "flux_stretch": ("1", "F, factor on the table's B axis and B tip"),
+    "field_stretch": ("1", "S, factor on the table's H axis and H tip"),
     "residual_moment_A_m2": ("A m^2", "(3,) fixed moment, body axes"),
     "epoch_offset_days": ("days", "offset of the orbit's epoch"),
 }

@@ -194,13 +194,16 @@ class _Static:
     """Hashable settings of the compiled member program: ``orbits`` whole orbits of
     ``blocks_per_orbit`` blocks, then ``tail_blocks`` (< ``blocks_per_orbit``) more.
     ``shared_orbit``: the members' orbit (epoch included) is the base's, so every member's
-    environment is the same function of time and is computed once per block for all of them."""
+    environment is the same function of time and is computed once per block for all of them.
+    ``varied``: the names the sweep varies (None: all); the parameters of the others stay the
+    base's, shared by every member (:meth:`~hystjax.sweep.members.Draws.overrides`)."""
 
     config: SimConfig
     orbits: int
     blocks_per_orbit: int
     tail_blocks: int = 0
     shared_orbit: bool = False
+    varied: frozenset | None = None
 
 
 @_pytree.dataclass
@@ -257,4 +260,5 @@ def prepare(spec: SweepSpec) -> Setup:
     base = Base(params, f(period), f(spec.angle_threshold_deg), f(spec.rate_threshold_deg_s))
     total = max(blocks, math.floor(spec.orbits * blocks + 0.5))
     shared = "epoch_offset_days" not in spec.vary
-    return Setup(base, _Static(config, total // blocks, blocks, total % blocks, shared), initial)
+    return Setup(base, _Static(config, total // blocks, blocks, total % blocks, shared,
+                               frozenset(spec.vary)), initial)
