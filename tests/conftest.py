@@ -1,7 +1,11 @@
-"""Test configuration: float64 throughout, tests/ importable, shared fixtures."""
+"""Test configuration: float64 throughout, one compilation cache for the session, tests/
+importable, shared fixtures."""
 
+import atexit
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import jax
@@ -9,6 +13,14 @@ import jax
 jax.config.update("jax_enable_x64", True)
 # the CLI keeps a persistent compilation cache in the user's cache folder; tests leave it alone
 os.environ.setdefault("HYSTJAX_NO_CACHE", "1")
+# JAX's in-memory cache holds a program per function object, so two tests that compile the same
+# program through two lambdas compile it twice; a persistent cache, kept in a temporary folder
+# for this session only, compiles it once. HYSTJAX_TEST_COMPILE_CACHE=0 turns it off.
+if os.environ.get("HYSTJAX_TEST_COMPILE_CACHE", "1") != "0":
+    _CACHE = tempfile.mkdtemp(prefix="hystjax-tests-jax-cache-")
+    atexit.register(shutil.rmtree, _CACHE, True)
+    jax.config.update("jax_compilation_cache_dir", _CACHE)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 
 TESTS = Path(__file__).resolve().parent
 sys.path.insert(0, str(TESTS))
@@ -16,6 +28,7 @@ sys.path.insert(0, str(TESTS))
 import pytest  # noqa: E402
 
 from analytic_loop import AnalyticLoop, analytic_table, make_curves  # noqa: E402
+from helpers import scenario  # noqa: E402
 
 #: ../shared beside the project (reference material; absent in a user's clone).
 SHARED = TESTS.parent.parent / "shared"
@@ -37,6 +50,18 @@ def loop():
 def table_reversal_fields():
     """Beginning fields (Oe) of curves 1..10 of the analytic table."""
     return analytic_table()[1]
+
+
+@pytest.fixture(scope="session")
+def nwl():
+    """The nwl preset built (:class:`hystjax.presets.Scenario`)."""
+    return scenario("nwl")
+
+
+@pytest.fixture(scope="session")
+def quetzal1():
+    """The quetzal1 preset built (:class:`hystjax.presets.Scenario`)."""
+    return scenario("quetzal1")
 
 
 def shared_path(*parts):

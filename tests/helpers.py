@@ -1,9 +1,21 @@
-"""Test helpers shared across the suite: pytree comparison."""
+"""Test helpers shared across the suite: the presets built once, pytree comparison."""
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import numpy as np
+
+from hystjax import presets
+
+
+@functools.cache
+def scenario(name: str) -> presets.Scenario:
+    """The preset ``name`` as :func:`hystjax.presets.build` makes it, built on first use and then
+    shared by every test of the session (its arrays are immutable). The conftest fixtures
+    ``nwl`` and ``quetzal1`` return these."""
+    return presets.build(presets.get(name))
 
 
 def assert_tree_allclose(actual, desired, *, rtol: float = 0.0, atol: float = 0.0,

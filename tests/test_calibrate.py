@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import scenario
 
 import hystjax
 from fitting import calibrate as cal
@@ -21,13 +22,12 @@ from fitting.cases import quetzal1 as q1
 from hystjax import presets
 from hystjax.cli import main
 
-NWL = presets.build(presets.get("nwl"))
-
 
 def _nwl_problem():
     """nwl at dt 20 s, the off-vertical envelope in quarter-orbit intervals over 6 orbits."""
-    params, config, initial, _ = NWL
-    config = dataclasses.replace(config, dt=20.0)
+    nwl = scenario("nwl")
+    params, initial = nwl.params, nwl.initial
+    config = dataclasses.replace(nwl.config, dt=20.0)
     interval = round(float(params.orbit.period) / 4 / 20.0) * 20.0
     return params, config, initial, interval
 
@@ -152,7 +152,7 @@ def test_repeated_calibration_reuses_its_programs_and_new_data_do_not(tmp_path):
         cal.load_result(path, inputs)
 
 
-def test_scan_offsets_cover_the_box():
+def test_scan_offsets_cover_the_box(nwl):
     one = _scan_offsets(5, 1)
     np.testing.assert_allclose(one[:, 0], [-1.0, -0.5, 0.0, 0.5, 1.0])
     many = _scan_offsets(33, 3)
@@ -161,12 +161,13 @@ def test_scan_offsets_cover_the_box():
     octants = {tuple(row) for row in (many[1:] > 0).astype(int)}
     assert len(octants) == 8
     with pytest.raises(ValueError, match="scan_starts"):
-        cal.calibrate(*NWL[:3], cal.Observations("off_vertical", 600.0, np.arange(2), np.ones((2, 1))),
-                      [cal.parameter(NWL[0], "rod_moment_scale")], scan=3, scan_starts=0)
+        cal.calibrate(nwl.params, nwl.config, nwl.initial,
+                      cal.Observations("off_vertical", 600.0, np.arange(2), np.ones((2, 1))),
+                      [cal.parameter(nwl.params, "rod_moment_scale")], scan=3, scan_starts=0)
 
 
-def test_parameter_maps_act_on_the_traced_loop():
-    params, _, _, _ = presets.build(presets.get("quetzal1"))  # whatever table the preset names
+def test_parameter_maps_act_on_the_traced_loop(nwl, quetzal1):
+    params = quetzal1.params  # whatever table the preset names
     table = params.spacecraft.curves
     h = 0.5 * float(table.h_tip) * jnp.sin(jnp.linspace(0.0, 12.0, 200))
     base = hystjax.trace(table, h).b
@@ -184,7 +185,7 @@ def test_parameter_maps_act_on_the_traced_loop():
     assert float(p.spacecraft.inertia[0, 1]) == float(p.spacecraft.inertia[1, 0]) == 1e-5
     assert float(p.spacecraft.residual_moment[2]) == 0.3
     with pytest.raises(ValueError, match="their product"):
-        cal.calibrate(params, NWL[1], NWL[2], cal.Observations("rates", 600.0, [0], [[1.0, 1.0, 1.0]]),
+        cal.calibrate(params, nwl.config, nwl.initial, cal.Observations("rates", 600.0, [0], [[1.0, 1.0, 1.0]]),
                       [cal.parameter(params, "rod_moment_scale"), cal.parameter(params, "flux_stretch")])
 
 
@@ -280,8 +281,8 @@ def test_bad_observation_files_give_one_line_errors(tmp_path, text, match):
 
 
 @pytest.mark.slow
-def test_cli_calibrate_runs_and_reports(tmp_path, capsys):
-    params, _, _, _ = NWL
+def test_cli_calibrate_runs_and_reports(tmp_path, capsys, nwl):
+    params = nwl.params
     interval = round(float(params.orbit.period) / 2 / 60.0) * 60.0
     obs = tmp_path / "obs.csv"
     obs.write_text(f"t_start [s],t_end [s],off_vertical_max [deg]\n0,{interval},38\n{interval},"

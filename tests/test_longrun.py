@@ -10,15 +10,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import scenario
 
-from hystjax import longrun, presets, simulator
-
-NWL = presets.build(presets.get("nwl"))
+from hystjax import longrun, simulator
 
 
 def _nwl(dt, steps_per_save, **kw):
-    params, config, initial, _ = NWL
-    return params, dataclasses.replace(config, dt=dt, steps_per_save=steps_per_save, **kw), initial
+    nwl = scenario("nwl")
+    config = dataclasses.replace(nwl.config, dt=dt, steps_per_save=steps_per_save, **kw)
+    return nwl.params, config, nwl.initial
 
 
 def _both(params, config, state):
@@ -50,8 +50,6 @@ def test_driver_equals_plain_simulator():
 
 #: A long-ish run for the gradient checks: the quetzal1 CubeSat tumbling at 25 deg/s per axis,
 #: 20 segments x 100 blocks x 10 steps of 0.5 s = 20 000 steps, 1e4 s, 1.8 orbits.
-QZ = presets.build(presets.get("quetzal1"))
-LONG_CONFIG = dataclasses.replace(QZ[1], dt=0.5, steps_per_save=10)
 LONG_PLAN = longrun.Plan(num_segments=20, blocks_per_segment=100)
 
 
@@ -64,13 +62,15 @@ def _long_loss(x):
     function of the log of a factor on the rods' moment constant (x[0]) and on the magnet's
     moment (x[1]). (The per-segment *max* of a tumbling body's rates is differentiable too, but
     its kinks between samples make central differences converge only below 1e-7.)"""
-    params, _, initial, _ = QZ
+    qz = scenario("quetzal1")
+    params, initial = qz.params, qz.initial
     sc = params.spacecraft
     sc = dataclasses.replace(sc, rod_moment_per_gauss=sc.rod_moment_per_gauss * jnp.exp(x[0]),
                              residual_moment=sc.residual_moment * jnp.exp(x[1]))
     params = dataclasses.replace(params, spacecraft=sc)
-    state = simulator.initial_state(params, LONG_CONFIG, **initial)
-    _, seg = longrun.reduce_segments(params, LONG_CONFIG, state, LONG_PLAN, _mean_square_rates, "mean")
+    config = dataclasses.replace(qz.config, dt=0.5, steps_per_save=10)
+    state = simulator.initial_state(params, config, **initial)
+    _, seg = longrun.reduce_segments(params, config, state, LONG_PLAN, _mean_square_rates, "mean")
     return jnp.mean(seg)
 
 
