@@ -16,7 +16,7 @@ import re
 import jax
 import jax.numpy as jnp
 
-from .. import attitude
+from .. import attitude, overrides
 
 #: The fields a sweep can vary and their key ids (fixed: changing one changes its draws).
 FIELDS = {
@@ -40,9 +40,8 @@ FIELDS = {
     "field_stretch": 18,
 }
 
-_POSITIVE = ("inertia_xx_scale", "inertia_yy_scale", "inertia_zz_scale", "flux_stretch",
-             "field_stretch")
-_NON_NEGATIVE = ("rod_moment_scale",)
+_NON_NEGATIVE = ("rod_moment_scale",)  # 0 is a sweep without rods
+_POSITIVE = tuple(n for n in FIELDS if n in overrides.POSITIVE and n not in _NON_NEGATIVE)
 _KINDS = {"const": 1, "uniform": 2, "normal": 2, "lognormal": 2, "loguniform": 2}
 _GRAMMAR = (
     "a number, const(x), uniform(a,b), normal(mu,sigma), lognormal(mu,sigma) or loguniform(a,b)"

@@ -69,18 +69,14 @@ class Draws:
         (:data:`~hystjax.sweep.distributions.FIELDS`); the fields of the names it does not vary
         are left None, so that under ``vmap`` they stay the base's, shared by every member.
         None: every field."""
-        def pick(names, value):
-            return value if varied is None or any(n in varied for n in names) else None
-
-        return overrides.Overrides(
-            rod_moment_scale=pick(["rod_moment_scale"], self.rod_moment_scale),
-            flux_stretch=pick(["flux_stretch"], self.flux_stretch),
-            field_stretch=pick(["field_stretch"], self.field_stretch),
-            residual_moment_A_m2=pick([f"residual_moment_{a}_A_m2" for a in "xyz"],
-                                      self.residual_moment_A_m2),
-            inertia_scale=pick([f"inertia_{a}{a}_scale" for a in "xyz"], self.inertia_scale),
-            epoch_offset_days=pick(["epoch_offset_days"], self.epoch_offset_days),
-        )
+        fields = {"rod_moment_scale": self.rod_moment_scale, "flux_stretch": self.flux_stretch,
+                  "field_stretch": self.field_stretch,
+                  "residual_moment_A_m2": self.residual_moment_A_m2,
+                  "inertia_scale": self.inertia_scale, "epoch_offset_days": self.epoch_offset_days}
+        if varied is not None:  # the Overrides fields the varied names address (NAMES)
+            touched = {overrides.NAMES[n].field for n in varied if n in overrides.NAMES}
+            fields = {k: v for k, v in fields.items() if k in touched}
+        return overrides.Overrides(**fields)
 
 
 def _draw_one(spec_vary, defaults, seed_key, member):
