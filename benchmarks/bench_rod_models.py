@@ -8,7 +8,9 @@ The physics is the nwl preset (tilted rotating dipole, full inertia, gravity gra
 rods, RK4) with its rods given, in turn, the shipped GE table and a Flatley-Henretty model of
 the same scale (Bs 10 kG, Br 1922 G and Hc 0.059 Oe, the table's major-loop remanence and
 coercivity) and a Jiles-Atherton model of that scale (Js 10 kG, a = k = 0.05 Oe, c 0.2, alpha 0,
-tip 0.6 Oe). Figures, all float64:
+tip 0.6 Oe) and a Preisach table of that scale (the surrogate's Everett function of
+:mod:`fitting.surrogate` on grids of 41 and 81 nodes, its field axis at the table's tip and its
+J scaled to the table's B_tip). Figures, all float64:
 
 1. one trajectory: ``jax.jit`` of :func:`hystjax.simulator.simulate` (one save per 100 steps),
    steps/s, each model's figure and its cost per step relative to the GE table's;
@@ -37,6 +39,7 @@ import numpy as np
 from hystjax import presets, simulator, tracing
 from hystjax.flatley_henretty import FlatleyHenretty
 from hystjax.jiles_atherton import JilesAtherton
+from hystjax.preisach import Preisach, everett_table
 from hystjax.xla_cpu import prefer_sequential_schedule
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -45,11 +48,26 @@ from timing import best_of
 SAVE_EVERY = 100
 
 
+def preisach(table, nodes):
+    from fitting.surrogate import PreisachModel
+
+    sm, h_m = PreisachModel(), 0.285
+
+    def everett(alpha, beta):  # the surrogate's J = B - H, on the table's field scale
+        a, b = alpha * h_m / h_tip, beta * h_m / h_tip
+        return sm.everett(a, b) + 0.5 * (sm.reversible(a) - a - sm.reversible(b) + b)
+
+    h_tip, b_tip = float(table.h_tip), float(table.b_tip)
+    e = everett_table(everett, h_tip, nodes)
+    return Preisach.create(e * (b_tip - h_tip) / e[-1, 0], h_tip)
+
+
 def models(table):
     fh = FlatleyHenretty.create(10_000.0, 1922.0, 0.059)
     ja = JilesAtherton.create(10_000.0, 0.05, 0.05, 0.0, 0.2, h_tip=0.6)
     return {"ge1964": table, "flatley-henretty": fh, "jiles-atherton (2 sub-steps)": ja,
-            "jiles-atherton (1 sub-step)": dataclasses.replace(ja, substeps=1)}
+            "jiles-atherton (1 sub-step)": dataclasses.replace(ja, substeps=1),
+            "preisach (41 nodes)": preisach(table, 41), "preisach (81 nodes)": preisach(table, 81)}
 
 
 def one_trajectory(scenario, model, steps, rod_update):

@@ -1,7 +1,7 @@
 """Every rod model fitted to the shipped surrogate's ring-sample curves, judged on histories none
 of them saw, from the surrogate's known rod response. Prints its figures; asserts nothing.
 
-    python benchmarks/study_rod_models.py [--random 20]
+    python benchmarks/study_rod_models.py [--random 20] [--no-cross]
 
 The truth is the surrogate's Preisach model (fitting.surrogate), a family none of the fitted
 models belongs to, driven as a rod (H_e = H_i + D_M B solved exactly, the report's D_M). Each
@@ -10,11 +10,18 @@ fitting.validation.holdout_groups: 10 FORCs across the range, 5 descending minor
 ``--random`` random applied-field histories inside the major loop; and on steady symmetric
 loops from 0.1 to 1.0 of the tip (energy per cycle: the damping). Errors are RMS over the
 group's measured samples, as a percentage of B_tip.
+
+Then the reverse (``--cross``, on by default): a Jiles-Atherton rod (Js 10 kG, a 0.06 Oe, k 0.04
+Oe, c 0.25, tip 0.4 Oe) makes the measured branches (the major loop both ways, four reversal
+curves from the descending branch and one descending curve from the ascending branch, 60
+samples each), every model is fitted to them and judged on ``--random`` random histories and on
+the energy per cycle of symmetric loops, all traced by the Jiles-Atherton rod itself.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 
 import jax
@@ -25,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from fitting import ge1964, joint, models, readers, surrogate, validation
-from hystjax import tracing
+from hystjax import JilesAtherton, tracing
 
 
 def loop_area_ratios(model, truth, *, h_m_oe, d_m, h_tip, fractions, samples=240, cycles=3):
@@ -50,6 +57,8 @@ def _area(h, b):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--random", type=int, default=20, help="random histories (default 20)")
+    parser.add_argument("--no-cross", dest="cross", action="store_false",
+                        help="skip the Jiles-Atherton truth")
     args = parser.parse_args(argv)
     d_m = ge1964.D_M_REPORT
     loops = readers.read_long_csv(surrogate.DATA_FILE)
@@ -78,7 +87,50 @@ def main(argv=None) -> int:
                                   fractions=fractions)
         print(f"{name:17s} (fit {took:.0f} s, training RMS {100 * fit.rms_g / b_tip:.2f} %): "
               + "; ".join(cells) + "; areas " + ", ".join(f"{r:.3f}" for r in ratios))
+    if args.cross:
+        cross_family(args.random, fractions)
     return 0
+
+
+def _traced(model, paths):
+    run = jax.vmap(lambda h: tracing.trace(model, h, initial_increment=1.0).b)
+    return np.asarray(jax.jit(run)(jnp.asarray(paths)))
+
+
+def cross_family(n_random, fractions, h_tip=0.4, n=60):
+    """Every model fitted to a Jiles-Atherton rod's branches, judged by that rod."""
+    truth = JilesAtherton.create(10_000.0, 0.06, 0.04, 0.0, 0.25, h_tip=h_tip)
+    up = np.linspace(-h_tip, h_tip, n)
+    shapes = [("major-ascending", "major-ascending", up), ("major-descending", "major-descending", up[::-1])]
+    shapes += [(f"ascending-{f:+.1f}", "ascending", np.linspace(f * h_tip, h_tip, n))
+               for f in (-0.8, -0.4, 0.0, 0.4)]
+    shapes += [("descending+0.3", "descending", np.linspace(0.3 * h_tip, -0.75 * h_tip, n))]
+    ex = models.experiments([readers.Branch(a, k, h, np.zeros_like(h)) for a, k, h in shapes])
+    b = np.asarray(models.traced(truth, ex.fields, ex.direction))
+    branches = [readers.Branch(a, k, h, b[i][ex.compared[i] > 0][: h.size])
+                for i, (a, k, h) in enumerate(shapes)]
+    rng = np.random.default_rng(7)
+    paths = []
+    for _ in range(n_random):
+        pts = np.concatenate([[-h_tip], rng.uniform(-0.95, 0.95, 12) * h_tip])
+        paths.append(np.concatenate([np.linspace(a, c, 40, endpoint=False)
+                                     for a, c in itertools.pairwise(pts)]))
+    phase = np.linspace(0.0, 2.0 * np.pi, 240, endpoint=False)
+    cycles = [np.tile(-f * h_tip * np.cos(phase), 3) for f in fractions]
+    b_true, loops_true = _traced(truth, np.stack(paths)), _traced(truth, np.stack(cycles))
+    b_tip = float(truth.tip()[1])
+    print(f"\ntruth: a Jiles-Atherton rod (B_tip {b_tip:.0f} G), {len(branches)} branches of {n} "
+          f"samples; {n_random} random histories; errors RMS as % of B_tip")
+    for name in models.MODEL_NAMES:
+        t0 = time.perf_counter()
+        fit = models.fit_model(name, branches)
+        took = time.perf_counter() - t0
+        rms = np.sqrt(np.mean((_traced(fit.model, np.stack(paths)) - b_true) ** 2)) / b_tip
+        loops = _traced(fit.model, np.stack(cycles))
+        ratios = [_area(c[-240:], lf[-240:]) / _area(c[-240:], lt[-240:])
+                  for c, lf, lt in zip(cycles, loops, loops_true, strict=True)]
+        print(f"{name:17s} (fit {took:.0f} s, training RMS {100 * fit.rms_g / b_tip:.2f} %): "
+              f"random {100 * rms:.2f} %; areas " + ", ".join(f"{r:.3f}" for r in ratios))
 
 
 if __name__ == "__main__":

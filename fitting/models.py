@@ -9,12 +9,14 @@ Each measured branch is an experiment a history-dependent model can replay:
   along it (a first-order reversal curve);
 * ``descending``: from the negative tip up to the branch's first field, then down along it.
 
-Every model starts where :func:`hystjax.rodmodel.init` puts it (the GE table and
+Every model starts where :func:`hystjax.rodmodel.init` puts it (the GE table, Preisach and
 Jiles-Atherton on their major loop of the data's tip; Flatley-Henretty on its limiting loop)
 and is compared with the data at the branch's own samples. The GE table comes from the report's
 pipeline (:func:`fitting.workflow.fit_loops`, which uses the major ascending branch and the
-ascending curves); the other models are fitted by L-BFGS on the mean squared traced error of
-every branch given, with their parameters kept in range by the transforms below.
+ascending curves); the Preisach table from one regularised linear least-squares solve over
+every branch given (:mod:`fitting.everett`: its traced B is linear in the table); the other
+models are fitted by L-BFGS on the mean squared traced error of every branch given, with their
+parameters kept in range by the transforms below.
 
 The cross-validation leaves out, in turn, each measured branch other than the major ascending
 one (every model needs the loop's tip from it), fits the rest, and traces the one left out: its
@@ -29,6 +31,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Sequence
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -38,19 +41,21 @@ import optax
 
 from hystjax import FlatleyHenretty, JilesAtherton, rodmodel
 
-from . import readers, workflow
+from . import everett, readers, workflow
 
 __all__ = ["MODEL_NAMES", "CrossValidation", "Experiments", "ModelFit", "compare",
            "cross_validate", "experiments", "fit_model", "traced"]
 
 #: The models ``hystjax fit --model`` fits, in the order it prints them.
-MODEL_NAMES = ("ge1964", "flatley-henretty", "jiles-atherton")
+MODEL_NAMES = ("ge1964", "preisach", "flatley-henretty", "jiles-atherton")
 #: Field samples of the lead-in from a tip to a branch's first field.
 LEAD_IN = 64
 #: L-BFGS steps of a fit.
 STEPS = 150
 #: L-BFGS steps of each cross-validation fold, from the fit to every branch.
 FOLD_STEPS = 40
+#: Drive cycles a rig loop is traced for; the last is compared (:func:`rig_experiments`).
+RIG_CYCLES = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +70,11 @@ class Experiments:
         direction: (E,) +1 rising or -1 falling at the first field.
         measured: (E, L) the measured B where the path is at a branch sample, G (0 elsewhere).
         compared: (E, L) 1.0 at the branch samples, 0 on lead-ins and padding.
-        h_tip, b_tip: the major ascending branch's point of largest H, Oe and G.
+        h_tip, b_tip: the major ascending branch's point of largest H, Oe and G (for rig
+            loops, :func:`rig_experiments`: the largest peak field and its loop's largest B).
+        centred: (E,) 1.0 where the experiment's traced B is compared after its mean over the
+            compared samples is taken off (a rig loop, whose measured B averages to zero), else
+            0.0; None: none is.
     """
 
     names: tuple[str, ...]
@@ -76,6 +85,16 @@ class Experiments:
     compared: np.ndarray
     h_tip: float
     b_tip: float
+    centred: np.ndarray | None = None
+
+    def compare(self, b):
+        """``b`` (E, L; G), traced along the experiments, as it is compared with ``measured``:
+        the centred experiments less their mean over the compared samples. Traceable."""
+        if self.centred is None:
+            return b
+        window = jnp.asarray(self.compared)
+        mean = jnp.sum(window * b, axis=-1, keepdims=True) / jnp.sum(window, axis=-1, keepdims=True)
+        return b - jnp.asarray(self.centred)[:, None] * mean
 
 
 def experiments(branches: Sequence[readers.Branch], *, d_m: float | None = None) -> Experiments:
@@ -112,6 +131,36 @@ def experiments(branches: Sequence[readers.Branch], *, d_m: float | None = None)
         fields=np.stack([pad(p, None) for p in paths]), direction=np.asarray(directions),
         measured=np.stack([pad(m, 0.0) for m in measured]),
         compared=np.stack([pad(c, 0.0) for c in compared]), h_tip=h_tip, b_tip=b_tip)
+
+
+def rig_experiments(loops, *, cycles: int = RIG_CYCLES) -> Experiments:
+    """Each rig recording (:class:`fitting.rig.RigLoop`: its folded cycle, H in Oe, B in G
+    centred on zero) as an experiment: the cycle ``cycles`` times over, from the model's major
+    loop at the drive's minimum, rising, compared on the last cycle with its mean taken off
+    (the rig's flux has no absolute level). A loop must be steady after ``cycles - 1`` cycles
+    for the model, as a rig's drive makes it."""
+    if not loops:
+        raise workflow.FitInputError("no rig loops to fit")
+    paths, measured, compared = [], [], []
+    for loop in loops:
+        h = np.asarray(loop.h_oe, dtype=float)
+        b = np.asarray(loop.b_g, dtype=float)
+        paths.append(np.tile(h, cycles))
+        measured.append(np.concatenate([np.zeros(h.size * (cycles - 1)), b - b.mean()]))
+        compared.append(np.concatenate([np.zeros(h.size * (cycles - 1)), np.ones(h.size)]))
+    n = max(p.size for p in paths)
+
+    def pad(a, last):
+        return np.concatenate([a, np.full(n - a.size, a[-1] if last else 0.0)])
+
+    peak = [float(np.max(np.abs(p))) for p in paths]
+    big = int(np.argmax(peak))
+    return Experiments(
+        names=tuple(Path(loop.source).name for loop in loops), kinds=("cycle",) * len(loops),
+        fields=np.stack([pad(p, True) for p in paths]), direction=np.ones(len(loops)),
+        measured=np.stack([pad(m, False) for m in measured]),
+        compared=np.stack([pad(c, False) for c in compared]), h_tip=peak[big],
+        b_tip=float(np.max(np.abs(measured[big]))), centred=np.ones(len(loops)))
 
 
 def traced(model, fields, direction):
@@ -153,7 +202,7 @@ class ModelFit:
 
 
 def _errors(model, ex: Experiments, weights):
-    b = np.asarray(traced(model, ex.fields, ex.direction))
+    b = np.asarray(ex.compare(traced(model, ex.fields, ex.direction)))
     err = (b - ex.measured) * ex.compared
     w = ex.compared * weights[:, None]
     rms = float(np.sqrt(np.sum(w * err**2) / np.sum(w)))
@@ -188,11 +237,17 @@ def _jiles_atherton(theta, h_tip):
 
 
 def _jiles_atherton_start(ex: Experiments) -> np.ndarray:
-    """Js a tenth above the tip, a and k at the coercivity, alpha small, c = 0.2."""
+    """Two starts, rows: Js a tenth above the tip, alpha small, c = 0.2, and k at the
+    coercivity; a at the coercivity (a square loop) or where the anhysteretic slope Js / 3a is
+    the loop's mean slope B_tip / H_tip (a sheared rod loop, like a rig's)."""
     h, b = _major(ex)
     h_c = max(float(np.interp(0.0, b, h)), 1e-3 * ex.h_tip)
-    return np.array([math.log(1.1 * ex.b_tip), math.log(h_c), math.log(h_c),
-                     math.log(1e-3 * h_c / ex.b_tip), math.log(0.2 / 0.8)])
+    j_s = 1.1 * ex.b_tip
+    rows = []
+    for a in (h_c, max(h_c, j_s * ex.h_tip / (3.0 * ex.b_tip))):
+        rows.append([math.log(j_s), math.log(a), math.log(h_c), math.log(1e-3 * h_c / ex.b_tip),
+                     math.log(0.2 / 0.8)])
+    return np.array(rows)
 
 
 _TRANSFORMS = {"flatley-henretty": (_flatley_henretty, _flatley_henretty_start),
@@ -210,11 +265,16 @@ class _FitData(NamedTuple):
     mask: jax.Array
     scale: jax.Array
     h_tip: jax.Array
+    window: jax.Array
+    centred: jax.Array
 
 
 def _objective(name: str, theta, data: _FitData):
     """The weighted mean squared traced error over B_tip^2 (dimensionless)."""
     b = traced(_TRANSFORMS[name][0](theta, data.h_tip), data.fields, data.direction)
+    mean = jnp.sum(data.window * b, axis=-1, keepdims=True) / jnp.sum(data.window, axis=-1,
+                                                                      keepdims=True)
+    b = b - data.centred[:, None] * mean
     return jnp.sum(data.mask * (b - data.target) ** 2) / data.scale
 
 
@@ -233,34 +293,81 @@ def _lbfgs_step(name: str, theta, state, data: _FitData):
 
 
 def _major(ex: Experiments) -> tuple[np.ndarray, np.ndarray]:
-    i = ex.kinds.index("major-ascending")
+    """(H, B) of the major ascending branch: the measured one, or the rising half of the rig
+    loop of the largest peak field."""
+    if "major-ascending" in ex.kinds:
+        i = ex.kinds.index("major-ascending")
+        keep = ex.compared[i] > 0
+        return ex.fields[i][keep], ex.measured[i][keep]
+    i = int(np.argmax(np.max(np.abs(ex.fields), axis=1)))
     keep = ex.compared[i] > 0
-    return ex.fields[i][keep], ex.measured[i][keep]
+    h, b = ex.fields[i][keep], ex.measured[i][keep]
+    rising = np.gradient(h) > 0
+    order = np.argsort(b[rising])  # np.interp needs increasing B for Hc
+    return h[rising][order], b[rising][order]
 
 
 def fit_model(name: str, branches: Sequence[readers.Branch], *, d_m: float | None = None,
               weights: Sequence[float] | None = None, steps: int = STEPS, degree: int = 7,
-              ex: Experiments | None = None, start: np.ndarray | None = None) -> ModelFit:
+              ex: Experiments | None = None, start: np.ndarray | None = None,
+              design: everett.Design | None = None) -> ModelFit:
     """Fit the model ``name`` (:data:`MODEL_NAMES`) to ``branches`` (H in Oe, the data's field;
     ring data with ``d_m`` in Oe/G). ``weights`` (one per branch, 0 or 1) leaves branches out
     of the fit; their errors are still reported. ``ex``: the experiments, when made already;
-    ``start``: the unconstrained parameters to start from (default: from the data)."""
+    ``start``: the unconstrained parameters to start from (default: from the data);
+    ``design``: the Preisach fit's linear map for ``ex`` (:func:`fitting.everett.design`),
+    when made already."""
+    ex = experiments(branches, d_m=d_m) if ex is None else ex
+
+    def table(kept):
+        loops = readers.LoopSet(tuple(kept), "branches", readers.CleaningReport(()))
+        return workflow.fit_loops(loops, degree=degree, d_m=d_m).table
+
+    return _fit(name, branches, ex, weights, table, steps=steps, start=start, design=design)
+
+
+def fit_rig_model(name: str, loops, *, weights: Sequence[float] | None = None,
+                  steps: int = STEPS, degree: int = 7, ex: Experiments | None = None,
+                  start: np.ndarray | None = None, design: everett.Design | None = None
+                  ) -> ModelFit:
+    """:func:`fit_model` for rig recordings (:class:`fitting.rig.RigLoop`, the rod's steady
+    loops in the applied field, Oe and G), each replayed by :func:`rig_experiments`. The GE
+    table is :func:`fitting.rig.rig_table`'s (a Preisach model fitted to the loops, and the
+    report's pipeline on the curves it generates)."""
+    from . import rig
+
+    ex = rig_experiments(loops) if ex is None else ex
+    return _fit(name, loops, ex, weights, lambda kept: rig.rig_table(kept, degree=degree)[0],
+                steps=steps, start=start, design=design)
+
+
+def _design(ex: Experiments) -> everett.Design:
+    return everett.design(traced, ex.fields, ex.direction, ex.h_tip, window=ex.compared,
+                          centred=ex.centred)
+
+
+def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design) -> ModelFit:
+    """Fit ``name`` to the experiments ``ex`` of ``items`` (branches or rig loops), weighted by
+    ``weights``; ``table(kept items)`` makes the GE table."""
     if name not in MODEL_NAMES:
         raise workflow.FitInputError(f"unknown model {name!r}: expected one of {', '.join(MODEL_NAMES)}")
-    ex = experiments(branches, d_m=d_m) if ex is None else ex
-    w = np.ones(len(branches)) if weights is None else np.asarray(weights, dtype=float)
+    w = np.ones(len(items)) if weights is None else np.asarray(weights, dtype=float)
     theta_end = None
     if name == "ge1964":
-        kept = [b for b, wi in zip(branches, w, strict=True) if wi > 0]
-        loops = readers.LoopSet(tuple(kept), "branches", readers.CleaningReport(()))
-        model = workflow.fit_loops(loops, degree=degree, d_m=d_m).table
+        model = table([b for b, wi in zip(items, w, strict=True) if wi > 0])
+    elif name == "preisach":
+        d = _design(ex) if design is None else design
+        model = everett.solve(d, ex.measured, ex.compared * w[:, None], ex.b_tip)
     else:
         make, first = _TRANSFORMS[name]
         data = _FitData(jnp.asarray(ex.fields), jnp.asarray(ex.direction),
                         jnp.asarray(ex.measured), jnp.asarray(ex.compared * w[:, None]),
                         jnp.asarray(ex.b_tip**2 * float(np.sum(ex.compared * w[:, None]))),
-                        jnp.asarray(ex.h_tip))
+                        jnp.asarray(ex.h_tip), jnp.asarray(ex.compared),
+                        jnp.asarray(np.zeros(len(ex.names)) if ex.centred is None else ex.centred))
         theta = jnp.asarray(first(ex) if start is None else start)
+        if theta.ndim == 2:  # several starts: the one of the lowest objective
+            theta = theta[int(np.nanargmin([float(_objective(name, t, data)) for t in theta]))]
         state = _OPTIMIZER.init(theta)
         best = (math.inf, theta)
         for _ in range(int(steps)):
@@ -299,7 +406,8 @@ def cross_validate(name: str, branches: Sequence[readers.Branch], *, d_m: float 
     ``fit`` (the model fitted to every branch; made here when not given) and takes ``steps``
     L-BFGS steps; the GE table is refitted by the pipeline."""
     ex = experiments(branches, d_m=d_m)
-    if fit is None and name != "ge1964":
+    design = _design(ex) if name == "preisach" else None
+    if fit is None and name not in ("ge1964", "preisach"):
         fit = fit_model(name, branches, d_m=d_m, degree=degree, ex=ex)
     folds = []
     for i, br in enumerate(branches):
@@ -311,7 +419,7 @@ def cross_validate(name: str, branches: Sequence[readers.Branch], *, d_m: float 
         weights = np.ones(len(branches))
         weights[i] = 0.0
         fold = fit_model(name, branches, d_m=d_m, weights=weights, steps=steps, degree=degree,
-                         ex=ex, start=None if fit is None else fit.theta)
+                         ex=ex, start=None if fit is None else fit.theta, design=design)
         folds.append((br.name, dict(fold.per_branch)[br.name] / ex.b_tip))
     return CrossValidation(name, tuple(folds))
 
@@ -326,3 +434,24 @@ def compare(branches: Sequence[readers.Branch], *, d_m: float | None = None,
            for n, f in zip(names, fits, strict=True)]
     return fits, cvs
 
+
+
+def cross_validate_rig(name: str, loops, *, steps: int = FOLD_STEPS, degree: int = 7,
+                       fit: ModelFit | None = None) -> CrossValidation:
+    """Leave each rig loop out in turn, fit ``name`` to the others (:func:`fit_rig_model`,
+    from ``fit``'s parameters), and trace the one left out: with recordings at two amplitudes,
+    each fold predicts a loop whose amplitude it may not have seen. Needs two loops or more."""
+    if len(loops) < 2:
+        raise workflow.FitInputError("leaving a rig loop out needs at least two loops")
+    ex = rig_experiments(loops)
+    design = _design(ex) if name == "preisach" else None
+    if fit is None and name not in ("ge1964", "preisach"):
+        fit = fit_rig_model(name, loops, degree=degree, ex=ex)
+    folds = []
+    for i in range(len(loops)):
+        weights = np.ones(len(loops))
+        weights[i] = 0.0
+        fold = fit_rig_model(name, loops, weights=weights, steps=steps, degree=degree, ex=ex,
+                             start=None if fit is None else fit.theta, design=design)
+        folds.append((ex.names[i], dict(fold.per_branch)[ex.names[i]] / ex.b_tip))
+    return CrossValidation(name, tuple(folds))

@@ -25,6 +25,7 @@ from .hysteresis import (
     update_rod,
 )
 from .jiles_atherton import JilesAtherton
+from .preisach import Preisach
 from .modelfile import ModelFile, ModelFileError, read_model_file, save_model_file
 from .orbit import Orbit
 from .simulator import SimConfig, SimParams, SimState, Spacecraft, initial_state, observe, simulate, step
@@ -36,6 +37,7 @@ __all__ = [
     "DEFAULT_CAPACITY",
     "FlatleyHenretty",
     "JilesAtherton",
+    "Preisach",
     "ModelFile",
     "ModelFileError",
     "Orbit",

@@ -14,12 +14,15 @@ The format ``hystjax-rod-model/1``::
      "provenance": "free text: where these numbers came from"}
 
 Each parameter is in the file's unit of the quantity it is (the model's ``parameters`` table:
-B or H). ``settings`` holds a model's static settings and is optional (the model's defaults;
-Flatley-Henretty has none). ``demagnetizing_factor`` D_M is
-optional (default 0). A model that takes it (Jiles-Atherton) then has the material's parameters
-and feels the internal field H - D J; for the others it must be 0: their parameters are those of
-the rod as a whole (its apparent loop, in the applied field), as the GE tables are. ``tip`` is written for the reader's information (the
-model computes it) and ignored on reading.
+B or H); a table parameter (the Preisach model's ``everett``) is a list of rows in that unit.
+``settings`` holds a model's static settings and is optional (the model's defaults;
+Flatley-Henretty has none). ``demagnetizing_factor`` is optional (default 0). A model that
+takes it has the material's parameters and feels the internal field: H - D J for
+Jiles-Atherton (D the SI factor), H - D_M B for Preisach (the report's eq. 1, D_M in Oe/G; in a
+soft rod the two numbers are the same). For Flatley-Henretty it must be 0: its parameters are
+those of the rod as a whole (its apparent loop, in the applied field), as the GE tables are.
+``tip`` is written for the reader's information (the model computes it) and ignored on
+reading.
 """
 
 from __future__ import annotations
@@ -29,17 +32,21 @@ import math
 import os
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from . import rodmodel, units
 from .curves import FORMAT_TAG as CURVES_FORMAT_TAG
 from .curves import CurvesFileError, curves_from_document
 from .flatley_henretty import FlatleyHenretty
 from .jiles_atherton import JilesAtherton
+from .preisach import Preisach
 from .textfiles import read_text_file, write_text_atomic
 
 FORMAT_TAG = "hystjax-rod-model/1"
 
 #: The models a ``hystjax-rod-model/1`` file may name.
-MODELS: dict[str, type[rodmodel.RodModel]] = {m.name: m for m in (FlatleyHenretty, JilesAtherton)}
+MODELS: dict[str, type[rodmodel.RodModel]] = {
+    m.name: m for m in (FlatleyHenretty, JilesAtherton, Preisach)}
 
 
 class ModelFileError(CurvesFileError):
@@ -105,6 +112,10 @@ def model_from_document(doc: Any, *, source: str = "document") -> ModelFile:
         if field not in given:
             raise ModelFileError(f"{source}: parameters.{field} is missing")
         v = given[field]
+        if field in cls.array_parameters:
+            values[field] = _convert(_table(v, f"{source}: parameters.{field}"), quantity, h_unit,
+                                     b_unit, inward=True)
+            continue
         if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
             raise ModelFileError(f"{source}: parameters.{field} is {v!r}, expected a number")
         values[field] = _convert(v, quantity, h_unit, b_unit, inward=True)
@@ -144,7 +155,7 @@ def model_to_document(model: rodmodel.RodModel, *, provenance: str, h_unit: str 
         "format": FORMAT_TAG,
         "model": model.name,
         "units": {"H": h_unit, "B": b_unit},
-        "parameters": {f: _convert(float(getattr(model, f)), q, h_unit, b_unit, inward=False)
+        "parameters": {f: _convert(_plain(getattr(model, f)), q, h_unit, b_unit, inward=False)
                        for f, q in model.parameters.items()},
         "settings": {f: getattr(model, f) for f in model.settings},
         "demagnetizing_factor": float(model.d_m) if model.demagnetizing else 0.0,
@@ -184,10 +195,36 @@ def _check_units(h_unit, b_unit, prefix: str) -> None:
             raise ModelFileError(f"{prefix}{exc}") from None
 
 
-def _convert(value: float, quantity: str, h_unit: str, b_unit: str, *, inward: bool) -> float:
-    """A parameter between the file's units and Oe and G (``inward``: to Oe and G)."""
+def _convert(value, quantity: str, h_unit: str, b_unit: str, *, inward: bool):
+    """A parameter (a number, or a table as nested lists) between the file's units and Oe and
+    G (``inward``: to Oe and G). Every unit here is a factor, so a table converts entrywise."""
     if quantity not in _CONVERSIONS:
         return value
     to_internal, from_internal = _CONVERSIONS[quantity]
     unit = h_unit if quantity == "H" else b_unit
-    return (to_internal if inward else from_internal)(value, unit)
+    convert = to_internal if inward else from_internal
+    if isinstance(value, list):
+        return (np.asarray(value, dtype=float) * convert(1.0, unit)).tolist()
+    return convert(value, unit)
+
+
+def _plain(value):
+    """A model's parameter as plain JSON: a float, or a table as nested lists."""
+    a = np.asarray(value)
+    return float(a) if a.ndim == 0 else a.tolist()
+
+
+def _table(value, where: str) -> list:
+    """``value`` if it is a non-empty rectangular table (a list of equal-length lists) of finite
+    numbers, else ModelFileError naming ``where``."""
+    def number(x):
+        return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+    rows = value if isinstance(value, list) and value else None
+    if rows is None or not all(isinstance(r, list) and r and len(r) == len(rows[0]) for r in rows):
+        raise ModelFileError(f"{where} must be a table: a list of rows of equal length")
+    for i, row in enumerate(rows):
+        for j, x in enumerate(row):
+            if not number(x):
+                raise ModelFileError(f"{where}[{i}][{j}] is {x!r}, expected a number")
+    return rows

@@ -22,7 +22,8 @@ Two kinds of model satisfy it:
 * the GE 1964 tracer (:mod:`hystjax.hysteresis`), whose parameters are a
   :class:`~hystjax.curves.ReferenceCurves` table;
 * subclasses of :class:`RodModel`, which implement the methods themselves
-  (:class:`hystjax.flatley_henretty.FlatleyHenretty`).
+  (:class:`hystjax.preisach.Preisach`, :class:`hystjax.flatley_henretty.FlatleyHenretty`,
+  :class:`hystjax.jiles_atherton.JilesAtherton`).
 """
 
 from __future__ import annotations
@@ -49,6 +50,8 @@ class RodModel(abc.ABC):
     parameters: ClassVar[dict[str, str]] = {}
     #: Its static settings in files, with their defaults.
     settings: ClassVar[dict[str, int]] = {}
+    #: The parameters that are arrays (tables of the quantity ``parameters`` names) in files.
+    array_parameters: ClassVar[frozenset[str]] = frozenset()
     #: Whether it takes a demagnetising factor (a parameter ``d_m``, the file's
     #: ``demagnetizing_factor``): its other parameters are then the material's.
     demagnetizing: ClassVar[bool] = False
@@ -71,6 +74,21 @@ class RodModel(abc.ABC):
     @abc.abstractmethod
     def peek(self, state, h):
         """B (G) at field ``h`` (Oe) reached from ``state``, without committing."""
+
+    def step_cache(self, rods, *, branching: bool = True):
+        """What a step of rods stacked along a leading axis computes once from the committed
+        state for its stage peeks and its commit (None: nothing)."""
+        del rods, branching
+
+    def update_rods(self, rods, h, cache=None, *, branching: bool = True):
+        """:meth:`update` for rods stacked along a leading axis, fields ``h`` (Oe)."""
+        del cache, branching
+        return jax.vmap(self.update)(rods, jnp.asarray(h, rods.b.dtype))
+
+    def peek_rods(self, rods, h, cache=None, *, branching: bool = True):
+        """:meth:`peek` for rods stacked along a leading axis; B (G) per rod."""
+        del cache, branching
+        return jax.vmap(self.peek)(rods, jnp.asarray(h, rods.b.dtype))
 
     @abc.abstractmethod
     def tip(self) -> tuple[jax.Array, jax.Array]:
@@ -155,10 +173,11 @@ def peek(model, state, h):
 def step_cache(model, rods, *, branching: bool = True):
     """What a step of rods stacked along a leading axis can compute once from the committed
     state and share between its stage peeks and its commit (None when nothing): for the GE
-    table, the two curves each rod can follow (:func:`hystjax.hysteresis.branches`)."""
-    if _is_table(model) and branching:
-        return jax.vmap(hysteresis.branches, in_axes=(None, 0))(model, rods)
-    return None
+    table, the two curves each rod can follow (:func:`hystjax.hysteresis.branches`), for the
+    Preisach model its two branches (:meth:`hystjax.preisach.Preisach.branches`)."""
+    if _is_table(model):
+        return jax.vmap(hysteresis.branches, in_axes=(None, 0))(model, rods) if branching else None
+    return model.step_cache(rods, branching=branching)
 
 
 def update_rods(model, rods, h, cache=None, *, branching: bool = True):
@@ -167,14 +186,14 @@ def update_rods(model, rods, h, cache=None, *, branching: bool = True):
     :func:`hystjax.hysteresis.update_rods` (GE table only; other models ignore it)."""
     if _is_table(model):
         return hysteresis.update_rods(model, rods, h, cache, branching=branching)
-    return jax.vmap(model.update)(rods, jnp.asarray(h, rods.b.dtype))
+    return model.update_rods(rods, h, cache, branching=branching)
 
 
 def peek_rods(model, rods, h, cache=None, *, branching: bool = True):
     """:func:`peek` for rods stacked along a leading axis; returns B (G) per rod."""
     if _is_table(model):
         return hysteresis.peek_rods(model, rods, h, cache, branching=branching)
-    return jax.vmap(model.peek)(rods, jnp.asarray(h, rods.b.dtype))
+    return model.peek_rods(rods, h, cache, branching=branching)
 
 
 def tip(model) -> tuple[jax.Array, jax.Array]:

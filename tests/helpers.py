@@ -74,3 +74,20 @@ def energy_balance(scenario: presets.Scenario, rod_model, orbits: float = 3.0):
     final, _ = jax.jit(simulator.simulate, static_argnums=(1, 3))(params, config, state, saves)
     delta_j = jacobi_of_state(params, config, final) - jacobi_of_state(params, config, state)
     return float(final.work), float(delta_j)
+
+
+def preisach_at_scale(h_tip: float, b_tip: float, nodes: int = 21):
+    """A Preisach rod model (no demagnetisation) with the surrogate's Everett function
+    (fitting.surrogate, its 8 kG loop) on a grid of half-width ``h_tip`` (Oe), its J scaled so
+    the tip's B is ``b_tip`` (G): a Preisach rod at the scale of a given table."""
+    from fitting.surrogate import PreisachModel
+    from hystjax.preisach import Preisach, everett_table
+
+    sm, h_m = PreisachModel(), 0.285
+
+    def everett(alpha, beta):
+        a, b = alpha * h_m / h_tip, beta * h_m / h_tip
+        return sm.everett(a, b) + 0.5 * (sm.reversible(a) - a - sm.reversible(b) + b)
+
+    e = everett_table(everett, h_tip, nodes)
+    return Preisach.create(e * (b_tip - h_tip) / e[-1, 0], h_tip)

@@ -112,7 +112,7 @@ def test_cylinder_model_and_bad_input():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["flatley-henretty", "jiles-atherton"])
+@pytest.mark.parametrize("name", ["preisach", "flatley-henretty", "jiles-atherton"])
 def test_the_datasheet_path_makes_every_model_of_the_same_rod(hymu_rod, name):
     """Each model fitted to the rod's generated branches traces its apparent major loop within
     a few per cent of B_tip."""

@@ -79,7 +79,7 @@ def test_notebook_runs_twice_fits_stretches_validates_and_shows_its_figures(tmp_
     # the four ascending curves stand for table curves 3, 5, 7, 9 (the report's numbering)
     assert namespace["MEASURED_CURVES"] == (1, 3, 5, 7, 9)
     # section 6: the quick run compares the table with Flatley-Henretty on curves left out
-    assert set(s["models"]) == {"ge1964", "flatley-henretty"}
+    assert set(s["models"]) == {"ge1964", "preisach", "flatley-henretty"}
     assert all(0 < score < 0.1 for score in s["models"].values()), s["models"]
     # Appendix II residuals: measured 134 G worst (curve 1, constrained not to cross the
     # descending branch), 1.7 % of B_tip

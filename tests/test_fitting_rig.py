@@ -58,6 +58,27 @@ def test_round_trip_predicts_a_smaller_loop_of_the_known_rod():
         rig.predict_loop(table, _loop(model, 4.5))
 
 
+def test_rod_models_fitted_to_rig_loops_predict_a_loop_left_out():
+    """Every rod model fitted to steady loops (fitting.models.fit_rig_model) of the known rod at
+    3.9 and 2.0 Oe, each loop left out in turn and traced from the other: the Preisach table,
+    whose grid spans the larger loop, predicts the 3.0 Oe loop of the same rod within 2 % of
+    its swing when fitted on both."""
+    from fitting import models
+
+    model = surrogate.PreisachModel(TRUE)
+    loops = [_loop(model, 3.9, n=120), _loop(model, 2.0, n=120)]
+    fit = models.fit_rig_model("preisach", loops)
+    assert fit.rms_g < 0.005 * np.ptp(loops[0].b_g)
+    third = _loop(model, 3.0, n=120)
+    ex = models.rig_experiments([third])
+    b = np.asarray(ex.compare(models.traced(fit.model, ex.fields, ex.direction)))
+    err = (b - ex.measured)[ex.compared > 0]
+    assert np.sqrt(np.mean(err**2)) < 0.02 * np.ptp(third.b_g)
+    cv = models.cross_validate_rig("flatley-henretty", loops, steps=10)
+    assert [n for n, _ in cv.held_out] == ["synthetic 3.9 Oe", "synthetic 2.0 Oe"]
+    assert all(np.isfinite(e) for _, e in cv.held_out)
+
+
 def _rig_loops(numbers):
     folder = shared_path("data", "usst-rod-loops", "data-2021-11-29")
     return [rig.read_rig_csv(folder / f"scope_{n}.csv") for n in numbers]
@@ -81,6 +102,23 @@ def test_rig_table_predicts_the_other_amplitude_within_the_run_to_run_scatter():
     fit_areas = np.array([loop.area_g_oe for loop in fitted_on])
     traced = np.mean([rig.predict_loop(table, loop).area_ratio * a for loop, a in zip(fitted_on, fit_areas, strict=True)])
     assert traced == pytest.approx(fit_areas.mean(), rel=0.15)
+
+
+@pytest.mark.slow
+def test_fit_command_rig_compares_the_models_on_the_other_amplitude(tmp_path, capsys):
+    """`hystjax fit --format rig --model all` on two 3.92 Oe and two 3.31 Oe runs: each
+    recording is left out and predicted from the other three, and the command names the best."""
+    folder = shared_path("data", "usst-rod-loops", "data-2021-11-29")
+    out = tmp_path / "rig.json"
+    rc = cli.main(["fit", "--format", "rig", *(str(folder / f"scope_{n}.csv") for n in (149, 150, 153, 154)),
+                   "--model", "all", "--out", str(out)])
+    printed = capsys.readouterr().out
+    print(printed)
+    assert rc == 0
+    for name in ("ge1964", "preisach", "flatley-henretty", "jiles-atherton"):
+        assert (tmp_path / f"rig-{name}.json").is_file()
+        hystjax.read_model_file(tmp_path / f"rig-{name}.json")
+    assert "best on the recordings left out of its fit: " in printed
 
 
 def test_fit_command_rig_format(tmp_path, capsys):

@@ -627,6 +627,33 @@ def test_cli_accepts_fractional_orbits_and_writes_the_provenance(fractional, tmp
     assert sweep.load_sweep(out).summary["provenance"] == summary["provenance"]
 
 
+def test_cli_sweeps_rods_of_a_model_file_and_names_it(reference, tmp_path, capsys):
+    """--curves FILE: every member's rods are that file's model (a Preisach table at the nwl
+    table's scale); the provenance names the file and the model, and the numbers are not the
+    preset table's. A file that is not a model is refused in one line."""
+    from helpers import preisach_at_scale
+
+    from hystjax import modelfile
+
+    table = presets.build(presets.get("nwl")).params.spacecraft.rod_model
+    path = tmp_path / "preisach.json"
+    modelfile.save_model_file(path, preisach_at_scale(float(table.h_tip), float(table.b_tip)),
+                              provenance="test: the surrogate's Everett function")
+    out = tmp_path / "with-model"
+    code, _, err = run_main(sweep_argv(out, "--curves", path, "--chunk", "6"), capsys)
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["provenance"]["curves"] == str(path)
+    assert summary["provenance"]["rod_model"] == "preisach"
+    assert summary["provenance"]["curves_provenance"] == "test: the surrogate's Everett function"
+    with np.load(out / "results.npz") as z:
+        assert not np.allclose(z["final_amplitude_deg"], reference.members["final_amplitude_deg"])
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "hystjax-rod-model/1", "model": "nope"}')
+    code, _, err = run_main(sweep_argv(tmp_path / "y", "--curves", bad), capsys)
+    assert code == 2 and err.count("\n") == 1 and str(bad) in err, err
+
+
 def test_an_integer_orbits_manifest_resumes_from_the_cli(reference, tmp_path, capsys):
     out = tmp_path / "old"
 

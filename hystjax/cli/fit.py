@@ -3,11 +3,13 @@ fitting.rig).
 
     hystjax fit INPUT... --out CURVES.json [--format long|wpd|rig] [--h-unit U] [--b-unit U]
                 [--demag D_M] [--stretch none|auto|F] [--joint] [--plot FIT.png]
-                [--model ge1964|flatley-henretty|jiles-atherton|all]
+                [--model ge1964|preisach|flatley-henretty|jiles-atherton|all]
 
 ``--model`` other than ge1964 fits that rod model (fitting.models) and writes a
 hystjax-rod-model/1 file; ``all`` fits every model, prints their leave-one-curve-out
 comparison, writes each model's file (OUT with the model's name added) and names the best.
+With ``--format rig`` the models are fitted to the recorded steady loops, and ``all`` leaves
+each recording out in turn (a recording at another amplitude is then predicted).
 
 Printed: the readers' cleaning report (stderr), then the per-curve residuals (max and RMS of
 B_C - B, G) of the table after each stage -- the pipeline fit, after the joint fit, after the
@@ -64,7 +66,7 @@ def add_parser(sub):
                    help="L-BFGS steps of --joint, from the pipeline's table (default 200)")
     f.add_argument("--plot", metavar="FIT.png", help="plot data, fitted curves and residuals")
     f.add_argument("--model", default="ge1964",
-                   choices=["ge1964", "flatley-henretty", "jiles-atherton", "all"],
+                   choices=["ge1964", "preisach", "flatley-henretty", "jiles-atherton", "all"],
                    help="rod model to fit (default ge1964, the report's table); all: fit every "
                    "model, compare them on curves left out of their fit, write each")
     f.add_argument("--rx-ohm", type=float, metavar="OHM",
@@ -80,8 +82,6 @@ def run(args) -> int:
     implausible loop tip) is shown as one ``hystjax: warning: <message>`` line on stderr."""
     with _warnings_on_stderr():
         if args.format == "rig":
-            if args.model != "ge1964":
-                return fail(f"--model {args.model}: only ge1964 is fitted to rig recordings so far")
             return _fit_rig(args)
         if args.model != "ge1964":
             for flag, value, default in (("--stretch", args.stretch, "none"),
@@ -167,49 +167,82 @@ def _fit_loops(args) -> int:
 
 
 def _fit_models(args, loop_sets) -> int:
-    """``hystjax fit --model NAME|all``: fit the rod model(s) (fitting.models) to every branch,
-    print each fit's errors and, for ``all``, the leave-one-curve-out comparison; write each
-    model's file."""
+    """``hystjax fit --model NAME|all`` of measured branches: fit the rod model(s)
+    (fitting.models) to every branch, print each fit's errors and, for ``all``, the
+    leave-one-curve-out comparison; write each model's file."""
+    from fitting import ge1964, models
+
+    branches = [br for ls in loop_sets for br in ls.branches]
+    inputs = f"{args.format} file(s) {', '.join(str(p) for p in args.inputs)}"
+    note = "" if args.demag is None else f", ring data corrected by D_M {args.demag:g} Oe/G"
+
+    def save_table(path, table, extra):
+        ge1964.save(path, table, inputs=inputs, degree=args.degree, d_m=args.demag, extra=extra)
+
+    return _compare_models(
+        args, lambda name: models.fit_model(name, branches, d_m=args.demag, degree=args.degree),
+        lambda name, fit: models.cross_validate(name, branches, d_m=args.demag,
+                                                degree=args.degree, fit=fit),
+        models.experiments(branches, d_m=args.demag).b_tip, inputs + note, save_table,
+        "curve")
+
+
+def _fit_rig_models(args, loops) -> int:
+    """``hystjax fit --format rig --model NAME|all``: the models fitted to the rig's steady
+    loops (fitting.models.fit_rig_model); ``all`` leaves each recording out in turn."""
+    from fitting import ge1964, models
+
+    inputs = f"rig recording(s) {', '.join(str(p) for p in args.inputs)}"
+    if args.model == "all" and len(loops) < 2:
+        return fail("--model all with --format rig: give at least two recordings (each is left "
+                    "out in turn and predicted from the others)")
+
+    def save_table(path, table, extra):
+        ge1964.save(path, table, inputs=inputs, degree=args.degree, extra=extra)
+
+    return _compare_models(
+        args, lambda name: models.fit_rig_model(name, loops, degree=args.degree),
+        lambda name, fit: models.cross_validate_rig(name, loops, degree=args.degree, fit=fit),
+        models.rig_experiments(loops).b_tip, inputs, save_table, "recording")
+
+
+def _compare_models(args, fit_one, cross_one, b_tip, inputs, save_table, unit) -> int:
+    """Fit each model of ``args.model`` (``fit_one(name)``), cross-validate them for ``all``
+    (``cross_one(name, fit)``, leaving out each ``unit``: curve or recording), print the
+    comparison and write each model's file (a GE table through ``save_table(path, table,
+    note)``)."""
     from fitting import models, workflow
 
     from .. import rodmodel
     from ..curves import check_curves
     from ..modelfile import save_model_file
 
-    branches = [br for ls in loop_sets for br in ls.branches]
-    inputs = f"{args.format} file(s) {', '.join(str(p) for p in args.inputs)}"
     names = list(models.MODEL_NAMES) if args.model == "all" else [args.model]
     out = Path(args.out)
     fits, cvs = [], []
     try:
         for name in names:
             t0 = time.perf_counter()
-            fits.append(models.fit_model(name, branches, d_m=args.demag, degree=args.degree))
+            fits.append(fit_one(name))
             took = f"fitted {name} in {time.perf_counter() - t0:.0f} s"
             if args.model == "all":
                 t0 = time.perf_counter()
-                cvs.append(models.cross_validate(name, branches, d_m=args.demag,
-                                                 degree=args.degree, fit=fits[-1]))
-                took += f", left each curve out in turn in {time.perf_counter() - t0:.0f} s"
+                cvs.append(cross_one(name, fits[-1]))
+                took += f", left each {unit} out in turn in {time.perf_counter() - t0:.0f} s"
             else:
                 cvs.append(None)
             print(f"hystjax: {took}", file=sys.stderr)
     except workflow.FitInputError as exc:
         return fail(f"{', '.join(args.inputs)}: {exc.spelled(_FLAGS.get)}")
-    b_tip = models.experiments(branches, d_m=args.demag).b_tip
     print(f"{'model':18s} {'fit RMS':>9s} {'fit max':>9s} {'held-out RMS / B_tip':>21s}  file")
     written = []
     for fit, cv in zip(fits, cvs, strict=True):
         path = out if len(names) == 1 else out.with_name(f"{out.stem}-{fit.name}{out.suffix}")
         note = (f"hystjax fit --model {fit.name} of {inputs}"
-                + ("" if args.demag is None else f", ring data corrected by D_M {args.demag:g} Oe/G")
                 + f"; traced error over every branch: RMS {fit.rms_g:.1f} G, max {fit.max_g:.1f} G"
-                + ("" if cv is None else f"; leave-one-curve-out RMS {100 * cv.score:.2f} % of B_tip"))
+                + ("" if cv is None else f"; leave-one-{unit}-out RMS {100 * cv.score:.2f} % of B_tip"))
         if rodmodel.name_of(fit.model) == "ge1964":
-            from fitting import ge1964
-
-            ge1964.save(path, fit.model, inputs=inputs, degree=args.degree, d_m=args.demag,
-                        extra=note)
+            save_table(path, fit.model, note)
             for finding in check_curves(fit.model):
                 print(f"hystjax: warning: {path}: {finding}", file=sys.stderr)
         else:
@@ -219,9 +252,9 @@ def _fit_models(args, loop_sets) -> int:
         written.append((fit, cv, path))
     if args.model == "all":
         best = min(written, key=lambda w: w[1].score)
-        print(f"best on the curves left out of its fit: {best[0].name} "
+        print(f"best on the {unit}s left out of its fit: {best[0].name} "
               f"({100 * best[1].score:.2f} % of B_tip {b_tip:.0f} G, mean over "
-              f"{len(best[1].held_out)} curves): {best[2]}")
+              f"{len(best[1].held_out)} {unit}s): {best[2]}")
         for fit, cv, _ in written:
             print(f"  {fit.name}: " + ", ".join(f"{n} {100 * e:.2f} %" for n, e in cv.held_out))
     return 0
@@ -289,6 +322,8 @@ def _fit_rig(args) -> int:
         print(f"{loop.source}: {loop.frequency_hz:.3g} Hz, {loop.n_cycles} cycles, amplitude "
               f"{loop.h_amplitude_oe:.4g} Oe, Hc {loop.coercivity_oe:.4g} Oe, Br {loop.remanence_g:.4g} G, "
               f"area {loop.area_g_oe:.4g} G Oe", file=sys.stderr)
+    if args.model != "ge1964":
+        return _fit_rig_models(args, loops)
     try:
         table, fit = rig.rig_table(loops, degree=args.degree)
     except ValueError as exc:

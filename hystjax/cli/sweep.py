@@ -4,7 +4,7 @@
     hystjax sweep --preset NAME --n N --orbits X [--seed S] [--vary FIELD=DIST ...] [--out DIR]
                   [--resume] [--chunk C] [--no-progress] [--dt S] [--steps-per-save K]
                   [--capacity N] [--threshold-deg X] [--rate-threshold-deg-s Y]
-                  [--metric off_vertical|rate] [--cpu-devices N]
+                  [--metric off_vertical|rate] [--curves FILE] [--cpu-devices N]
                   [--distributed] [--coordinator HOST:PORT --num-processes P --process-id I]
 
 Bad input gives a one-line ``hystjax: error: ...`` and exit status 2; an interrupted sweep exits
@@ -62,6 +62,9 @@ def add_parser(sub) -> None:
         "residual_moment_z_A_m2, epoch_offset_days.",
     )
     p.add_argument("--preset", required=True, help="preset name: nwl or quetzal1")
+    p.add_argument("--curves", metavar="FILE", help="the rods' model for every member: a "
+                   "reference-curve table or a hystjax-rod-model/1 file (JSON); default the "
+                   "preset's table")
     p.add_argument("--n", type=int, required=True, help="number of members")
     p.add_argument(
         "--orbits",
@@ -201,6 +204,7 @@ def run(args) -> int:
             else args.threshold_deg,
             rate_threshold_deg_s=args.rate_threshold_deg_s,
             metric=args.metric,
+            rod_model_file=args.curves,
         )
     except ValueError as exc:
         return fail(_as_cli(str(exc)))

@@ -21,6 +21,7 @@ import numpy as np
 
 from .. import _pytree, presets, rodmodel
 from ..hysteresis import DEFAULT_CAPACITY
+from ..modelfile import read_model_file
 from ..simulator import SimConfig, SimParams
 from .distributions import parse_vary
 
@@ -57,6 +58,9 @@ class SweepSpec:
         angle_threshold_deg: off-vertical threshold of the settling test and of ``inverted``, deg.
         rate_threshold_deg_s: body-rate threshold of the rate settling test, deg/s.
         metric: "off_vertical" or "rate" (the summary's headline); None: from the preset.
+        rod_model_file: a rod-model file (a GE reference-curve table or a
+            ``hystjax-rod-model/1`` file, :func:`hystjax.modelfile.read_model_file`) for every
+            member's rods in place of the preset's table; None: the preset's.
     """
 
     preset: str | dict = "nwl"
@@ -71,6 +75,7 @@ class SweepSpec:
     angle_threshold_deg: float = DEFAULT_ANGLE_THRESHOLD_DEG
     rate_threshold_deg_s: float = 1.0
     metric: str | None = None
+    rod_model_file: str | None = None
 
     def __post_init__(self):
         preset = (
@@ -99,6 +104,9 @@ class SweepSpec:
         if metric not in ("off_vertical", "rate"):
             raise ValueError(f"metric: expected 'off_vertical' or 'rate', got {self.metric!r}")
         object.__setattr__(self, "metric", metric)
+        if self.rod_model_file is not None:
+            object.__setattr__(self, "rod_model_file", str(self.rod_model_file))
+            read_model_file(self.rod_model_file)  # a bad file: ModelFileError naming it
 
     @property
     def preset_name(self) -> str:
@@ -134,16 +142,28 @@ def provenance(spec: SweepSpec) -> dict:
     """Where a sweep's numbers come from: the hystjax version, the preset's name, the seed and the
     preset's reference-curve table (the embedded file's name, its provenance text, the table's
     digest). Written into ``manifest.json``, ``summary.json`` and ``members.csv``."""
-    name = str(spec.preset["spacecraft"]["curves"])
-    curves_file = presets.embedded_curves_file(name)
+    if spec.rod_model_file is not None:
+        name = spec.rod_model_file
+        model, text = _rod_model_file(name)
+    else:
+        name = str(spec.preset["spacecraft"]["curves"])
+        curves_file = presets.embedded_curves_file(name)
+        model, text = curves_file.curves, curves_file.provenance
     return {
         "hystjax_version": _version(),
         "preset": spec.preset_name,
         "seed": spec.seed,
         "curves": name,
-        "curves_sha256": _curves_digest(curves_file.curves),
-        "curves_provenance": curves_file.provenance,
+        "rod_model": rodmodel.name_of(model),
+        "curves_sha256": _curves_digest(model),
+        "curves_provenance": text,
     }
+
+
+def _rod_model_file(path: str) -> tuple[rodmodel.Model, str]:
+    """The model and the provenance text of a rod-model file (any format read_model_file reads)."""
+    f = read_model_file(path)
+    return f.model, f.provenance
 
 
 def _curves_digest(model) -> str:
@@ -246,7 +266,8 @@ def prepare(spec: SweepSpec) -> Setup:
     ``spec.orbits`` orbits rounded to the nearest whole block: its whole orbits and the blocks of
     the partial one."""
     preset = copy.deepcopy(spec.preset)
-    params, config, initial, _ = presets.build(preset)
+    rod_model = None if spec.rod_model_file is None else _rod_model_file(spec.rod_model_file)[0]
+    params, config, initial, _ = presets.build(preset, rod_model=rod_model)
     period = float(params.orbit.period)
     dt = float(spec.dt_s if spec.dt_s is not None else config.dt)
     k = int(spec.steps_per_save if spec.steps_per_save is not None else config.steps_per_save)
