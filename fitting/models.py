@@ -22,7 +22,8 @@ The cross-validation leaves out, in turn, each measured branch other than the ma
 one (every model needs the loop's tip from it), fits the rest, and traces the one left out: its
 RMS error as a fraction of B_tip is the figure a model is judged by.
 
-Units: H in Oe (the rod's field H_e: ring data are corrected by D_M first), B in G.
+Units: H in Oe (the rod's field H_e: ring data are corrected by D_M first, except for the
+Preisach table, which is the material's and carries D_M), B in G.
 """
 
 from __future__ import annotations
@@ -315,15 +316,24 @@ def fit_model(name: str, branches: Sequence[readers.Branch], *, d_m: float | Non
     ring data with ``d_m`` in Oe/G). ``weights`` (one per branch, 0 or 1) leaves branches out
     of the fit; their errors are still reported. ``ex``: the experiments, when made already;
     ``start``: the unconstrained parameters to start from (default: from the data);
-    ``design``: the Preisach fit's linear map for ``ex`` (:func:`fitting.everett.design`),
-    when made already."""
+    ``design``: the Preisach fit's linear map (:func:`fitting.everett.design`) for the
+    experiments it fits, when made already.
+
+    Ring data (``d_m`` given) are fitted in the rod's field H_e, except by Preisach: its table is
+    identified from the branches as measured, in the internal field, and the model carries
+    D_M, so the rod solves H_i = H_e - D_M B exactly at every step (:mod:`hystjax.preisach`).
+    Its errors, like every model's, are those of the rod replaying the branches in H_e."""
     ex = experiments(branches, d_m=d_m) if ex is None else ex
 
     def table(kept):
         loops = readers.LoopSet(tuple(kept), "branches", readers.CleaningReport(()))
         return workflow.fit_loops(loops, degree=degree, d_m=d_m).table
 
-    return _fit(name, branches, ex, weights, table, steps=steps, start=start, design=design)
+    material = None
+    if name == "preisach" and d_m:
+        material = (experiments(branches), float(d_m))
+    return _fit(name, branches, ex, weights, table, steps=steps, start=start, design=design,
+                material=material)
 
 
 def fit_rig_model(name: str, loops, *, weights: Sequence[float] | None = None,
@@ -346,9 +356,12 @@ def _design(ex: Experiments) -> everett.Design:
                           centred=ex.centred)
 
 
-def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design) -> ModelFit:
+def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
+         material=None) -> ModelFit:
     """Fit ``name`` to the experiments ``ex`` of ``items`` (branches or rig loops), weighted by
-    ``weights``; ``table(kept items)`` makes the GE table."""
+    ``weights``; ``table(kept items)`` makes the GE table. ``material``: (the experiments in
+    the internal field, D_M in Oe/G) for a Preisach table of the material, fitted to those and
+    then given D_M."""
     if name not in MODEL_NAMES:
         raise workflow.FitInputError(f"unknown model {name!r}: expected one of {', '.join(MODEL_NAMES)}")
     w = np.ones(len(items)) if weights is None else np.asarray(weights, dtype=float)
@@ -356,8 +369,11 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design) 
     if name == "ge1964":
         model = table([b for b, wi in zip(items, w, strict=True) if wi > 0])
     elif name == "preisach":
-        d = _design(ex) if design is None else design
-        model = everett.solve(d, ex.measured, ex.compared * w[:, None], ex.b_tip)
+        fitted = ex if material is None else material[0]
+        d = _design(fitted) if design is None else design
+        model = everett.solve(d, fitted.measured, fitted.compared * w[:, None], fitted.b_tip)
+        if material is not None:
+            model = dataclasses.replace(model, d_m=jnp.asarray(material[1]))
     else:
         make, first = _TRANSFORMS[name]
         data = _FitData(jnp.asarray(ex.fields), jnp.asarray(ex.direction),
@@ -406,7 +422,9 @@ def cross_validate(name: str, branches: Sequence[readers.Branch], *, d_m: float 
     ``fit`` (the model fitted to every branch; made here when not given) and takes ``steps``
     L-BFGS steps; the GE table is refitted by the pipeline."""
     ex = experiments(branches, d_m=d_m)
-    design = _design(ex) if name == "preisach" else None
+    design = None
+    if name == "preisach":  # the experiments it fits: in the internal field for ring data
+        design = _design(experiments(branches) if d_m else ex)
     if fit is None and name not in ("ge1964", "preisach"):
         fit = fit_model(name, branches, d_m=d_m, degree=degree, ex=ex)
     folds = []

@@ -103,6 +103,9 @@ def test_fit_command_writes_a_preisach_model_file(tmp_path, capsys):
     printed = capsys.readouterr().out
     model = read_model_file(out).model
     assert isinstance(model, Preisach)
+    # the material's table, fitted to the ring data as measured, and the rod's D_M with it
+    assert float(model.d_m) == pytest.approx(1.5e-5, rel=1e-12)
+    assert float(model.h_t) == pytest.approx(0.285, abs=1e-3)  # the internal tip field
     ex = models.experiments(list(readers.read_long_csv(SURROGATE).branches), d_m=1.5e-5)
     b = np.asarray(models.traced(model, jnp.asarray(ex.fields), jnp.asarray(ex.direction)))
     rms = float(np.sqrt(np.sum(ex.compared * (b - ex.measured) ** 2) / np.sum(ex.compared)))
