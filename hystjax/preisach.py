@@ -55,6 +55,10 @@ from .rodmodel import RodModel
 
 #: Field differences within this many machine epsilons of max(|H_prev|, tip) count as zero.
 _ROUNDING_ULPS = 16
+#: A grid node within this fraction of a cell of a branch's beginning counts as behind it, so
+#: that no cell a step is solved in has a length of a rounding error (where fused and unfused
+#: code would round differently, and the root would be noise).
+_NODE_EPS = 1e-9
 #: The antisymmetry ``create`` accepts: |E + E^T| within this fraction of max |E|.
 ANTISYMMETRY_TOLERANCE = 1e-9
 
@@ -237,8 +241,7 @@ class Preisach(RodModel):
         c = jnp.clip((beta + self.h_t) / self.spacing, 0.0, self.nodes - 1.0)
         j0 = jnp.clip(jnp.floor(c), 0, self.nodes - 2).astype(jnp.int32)
         t = c - j0
-        cols = jax.lax.dynamic_slice_in_dim(self.everett, j0, 2, axis=1)
-        return (1.0 - t) * cols[:, 0] + t * cols[:, 1], c
+        return (1.0 - t) * self.everett[:, j0] + t * self.everett[:, j0 + 1], c
 
     def everett_at(self, alpha, beta):
         """E(alpha, beta), G, bilinear in the table (fields in Oe, clamped to the grid)."""
@@ -259,10 +262,13 @@ class Preisach(RodModel):
         j_nodes = jb + 2.0 * v
         g = (1.0 + d) * x + d * j_nodes - h
         g_begin = (1.0 + d) * hb_i + d * jb - h
-        ahead = jnp.where(s > 0, x > hb_i, x < hb_i)
+        # nodes ahead of the beginning by more than _NODE_EPS of a cell (a node within
+        # rounding of it would make a cell of zero length, whose root is noise)
+        ahead = s * (jnp.arange(self.nodes) - c) > _NODE_EPS
         count = jnp.sum(ahead & (s * g < 0)).astype(jnp.int32)
         step = s.astype(jnp.int32)
-        first = jnp.where(s > 0, jnp.floor(c) + 1, jnp.ceil(c) - 1).astype(jnp.int32)
+        first = jnp.where(s > 0, jnp.floor(c + _NODE_EPS) + 1,
+                          jnp.ceil(c - _NODE_EPS) - 1).astype(jnp.int32)
         right = jnp.clip(first + step * count, 0, self.nodes - 1)
         left = jnp.clip(right - step, 0, self.nodes - 1)
         none = count == 0
@@ -282,7 +288,8 @@ class Preisach(RodModel):
         n, dx = self.nodes, self.spacing
         up = s > 0
         pos = (near + self.h_t) / dx
-        cell = jnp.where(up, jnp.clip(jnp.floor(pos), 0, n - 2), jnp.clip(jnp.ceil(pos), 1, n - 1))
+        cell = jnp.where(up, jnp.clip(jnp.floor(pos + _NODE_EPS), 0, n - 2),
+                         jnp.clip(jnp.ceil(pos - _NODE_EPS), 1, n - 1))
         k_a = cell.astype(jnp.int32)
         k_b = k_a + s.astype(jnp.int32)
         c = jnp.clip((hb_i + self.h_t) / dx, 0.0, n - 1.0)
@@ -391,12 +398,14 @@ class Preisach(RodModel):
         return jax.lax.cond(jnp.all(applies), lambda _: step, full, None)
 
     def _commit(self, state: PreisachState, st: _Step) -> PreisachState:
+        pos = jnp.arange(state.capacity)
+
         def write(stack, value, tip):
-            at = jnp.minimum(st.push_at, state.capacity - 1)
-            stack = jax.lax.dynamic_update_index_in_dim(
-                stack, jnp.where(st.reversal, value, stack[at]), at, 0)
-            head = jnp.where(st.reset, jnp.stack([st.s * tip, -st.s * tip]), stack[:2])
-            return jax.lax.dynamic_update_slice_in_dim(stack, head, 0, axis=0)
+            # selects over the stack, not one-entry updates: those become scatters under vmap,
+            # whose forward-mode tangents came out wrong here (a JAX batching rule)
+            stack = jnp.where(st.reversal & (pos == st.push_at), value, stack)
+            head = jnp.where(pos == 0, st.s * tip, -st.s * tip)
+            return jnp.where(st.reset & (pos < 2), head, stack)
 
         return PreisachState(
             stack_h=write(state.stack_h, st.push[0], self.h_tip_applied),

@@ -96,6 +96,25 @@ def test_on_a_jiles_atherton_rod_a_preisach_fit_predicts_random_histories_within
     assert fit.rms_g < 0.005 * b_tip  # the curves it was fitted to: within the grid's error
 
 
+def test_the_preisach_design_is_the_traced_linear_map():
+    """fitting.everett's design (a Jacobian of the experiments' traced B, taken once) predicts
+    the traced B of any table: B(theta) = offset + jac theta. The experiments' lead-ins turn at
+    fields that are grid nodes (-0.4 x 0.4 Oe, node 12 of 41), where a cell of a rounding
+    error's length once made the batched trace differ from the unbatched one."""
+    from fitting import everett
+
+    truth = JilesAtherton.create(10_000.0, 0.06, 0.04, 0.0, 0.25, h_tip=0.4)
+    ex = models.experiments(branches_of(truth, 0.4, starts=(-0.8, -0.4, 0.0, 0.4)))
+    d = everett.design(models.traced, ex.fields, ex.direction, ex.h_tip)
+    rng = np.random.default_rng(1)
+    for _ in range(2):
+        theta = rng.normal(size=d.m.shape[1])
+        table = jnp.asarray((d.m @ theta).reshape(d.nodes, d.nodes))
+        b = np.asarray(models.traced(Preisach(table, jnp.asarray(ex.h_tip), jnp.zeros(())),
+                                     ex.fields, ex.direction)).ravel()
+        np.testing.assert_allclose(b, d.offset + d.jac @ theta, atol=1e-9 * np.max(np.abs(b)))
+
+
 def test_fit_command_writes_a_preisach_model_file(tmp_path, capsys):
     out = tmp_path / "preisach.json"
     assert main(["fit", SURROGATE, "--demag", "1.5e-5", "--model", "preisach",

@@ -9,6 +9,7 @@ larger one, and congruent minor loops between the same two fields.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import jax
@@ -184,6 +185,31 @@ def test_batched_rods_agree_with_and_without_the_common_case():
         peeked, b = run(branching)
         np.testing.assert_allclose(b, single, atol=1e-9)
         np.testing.assert_allclose(peeked, b, atol=1e-9)
+
+
+def test_batched_histories_that_turn_on_grid_nodes_trace_as_alone():
+    """Histories that reverse exactly at grid nodes (and in between), traced in one vmapped
+    program and one at a time, agree to rounding, values and forward-mode tangents (a node
+    within rounding of a branch's beginning counts as behind it, so no step is solved in a
+    cell of zero length, whose root would depend on how the compiler rounds)."""
+    m = model(41)
+    dx = 2 * H_T / 40
+    turns = [(-H_T + 12 * dx, 0.1), (-H_T + 20 * dx, -0.05), (-0.1234, 0.2), (-H_T + 7 * dx, 0.0)]
+    paths = jnp.asarray(np.stack([np.concatenate([np.linspace(H_T, a, 40, endpoint=False),
+                                                  np.linspace(a, b, 40)]) for a, b in turns]))
+    run = jax.jit(jax.vmap(lambda t, h: tracing.trace(dataclasses.replace(m, everett=t), h,
+                                                      initial_increment=-1.0).b,
+                           in_axes=(None, 0)))
+    rng = np.random.default_rng(2)
+    tangent = rng.normal(size=m.everett.shape)
+    tangent = jnp.asarray(tangent - tangent.T)
+    batched, d_batched = jax.jvp(lambda t: run(t, paths), (m.everett,), (tangent,))
+    one = jax.jit(lambda h: jax.jvp(lambda t: tracing.trace(
+        dataclasses.replace(m, everett=t), h, initial_increment=-1.0).b, (m.everett,), (tangent,)))
+    for i in range(len(turns)):
+        alone, d_alone = one(paths[i])
+        np.testing.assert_allclose(batched[i], alone, atol=1e-9)
+        np.testing.assert_allclose(d_batched[i], d_alone, atol=1e-9)
 
 
 def test_jit_vmap_over_models():
