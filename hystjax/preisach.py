@@ -38,7 +38,14 @@ H_e = (1 + D_M) H_i + D_M J(H_i) is increasing and piecewise linear in H_i, so e
 solves it exactly: the grid node values of that sum on the branch locate the cell that holds
 the root, and the root in that cell is linear. The reversal and wiping-out decisions compare
 applied fields, which is exact because H_i moves with H_e. D = 0: the table is the rod's own
-loop in the applied field, as the GE tables are. Units: H in oersted, J, B and E in gauss.
+loop in the applied field, as the GE tables are.
+
+Cost: a step computes once, from the committed state, the segment of each branch it can follow
+(no reversal, or a reversal at the last field): the grid cell of the last internal field, on
+which J is linear in H_i (:meth:`Preisach.branches`). A stage or commit that stays on its
+segment costs a few scalar operations; the full step (the wiping-out count over the stack and
+the solve over every node of the branch) runs only where a field passes a reversal point,
+leaves its cell or finds the stack full, through one ``lax.cond`` as the GE tracer does. Units: H in oersted, J, B and E in gauss.
 """
 
 from __future__ import annotations

@@ -73,9 +73,9 @@ def test_on_a_jiles_atherton_rod_the_jiles_atherton_fit_predicts_best():
 def test_on_a_jiles_atherton_rod_a_preisach_fit_predicts_random_histories_within_3_percent():
     """The Preisach table fitted to another family's curves (a Jiles-Atherton rod's major loop
     and four reversal curves), judged on 10 random histories it never saw, traced by the
-    Jiles-Atherton rod itself: the issue's target is RMS < 3 % of B_tip (measured 0.68 % mean,
-    1.22 % the worst of 20 histories); the fitted table's minor loops (wiping out, congruency)
-    are Preisach's, the truth's are not, which is the error this bounds."""
+    Jiles-Atherton rod itself: the issue's target is RMS < 3 % of B_tip (measured 0.71 %); the
+    fitted table's minor loops (wiping out, congruency) are Preisach's, the truth's are not,
+    which is the error this bounds."""
     truth = JilesAtherton.create(10_000.0, 0.06, 0.04, 0.0, 0.25, h_tip=0.4)
     data = branches_of(truth, 0.4, starts=(-0.8, -0.4, 0.0, 0.4))
     fit = models.fit_model("preisach", data)
