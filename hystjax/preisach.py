@@ -250,14 +250,6 @@ class Preisach(RodModel):
         t = c - j0
         return (1.0 - t) * self.everett[:, j0] + t * self.everett[:, j0 + 1], c
 
-    def everett_at(self, alpha, beta):
-        """E(alpha, beta), G, bilinear in the table (fields in Oe, clamped to the grid)."""
-        v, _ = self._column(beta)
-        a = jnp.clip((alpha + self.h_t) / self.spacing, 0.0, self.nodes - 1.0)
-        i0 = jnp.clip(jnp.floor(a), 0, self.nodes - 2).astype(jnp.int32)
-        t = a - i0
-        return (1.0 - t) * v[i0] + t * v[i0 + 1]
-
     def _on_branch(self, hb_i, jb, s, h):
         """(H_i, J) at applied field ``h`` (Oe) on the branch that begins at internal field
         ``hb_i`` (Oe) with J = ``jb`` (G) and moves in direction ``s``: the root of
