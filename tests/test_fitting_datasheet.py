@@ -115,10 +115,16 @@ def test_cylinder_model_and_bad_input():
 @pytest.mark.parametrize("name", ["preisach", "flatley-henretty", "jiles-atherton"])
 def test_the_datasheet_path_makes_every_model_of_the_same_rod(hymu_rod, name):
     """Each model fitted to the rod's generated branches traces its apparent major loop within
-    a few per cent of B_tip."""
+    a few per cent of B_tip, and a satellite with two such rods (the quetzal1 preset, tumbling
+    at 25 deg/s) simulates to finite rates. The sheared loop of this long thin rod is nearly a
+    line, which once let a Jiles-Atherton fit trace it with Js and a both near 1e308 (their
+    ratio fixed): the major loop came out right, the calibration's envelopes NaN."""
+    import dataclasses
+
     from fitting import models
+    from fitting.calibrate import simulated_envelope
     from fitting.datasheet import rod_model
-    from hystjax import rodmodel
+    from hystjax import presets, rodmodel
 
     _, info = hymu_rod
     model, same = rod_model(name, **HYMU80, length_m=L, diameter_m=D, h_tip_oe=H_TIP)
@@ -130,3 +136,10 @@ def test_the_datasheet_path_makes_every_model_of_the_same_rod(hymu_rod, name):
     print(f"\n{name}: major-loop RMS {np.sqrt(np.mean(err**2)) / ex.b_tip:.4f} of B_tip")
     assert np.sqrt(np.mean(err**2)) < 0.05 * ex.b_tip
     assert rodmodel.name_of(model) == name
+    params, config, initial, _ = presets.build(presets.get("quetzal1"), rod_model=model)
+    config = dataclasses.replace(config, dt=0.5)
+    envelope = simulated_envelope({"rod_moment_scale": 1.0}, params, config, initial, "rates",
+                                  300.0, 2)
+    # the rods only take energy out: no axis turns faster than the release's whole rate
+    release = np.linalg.norm(presets.get("quetzal1")["initial"]["rates_orbital_deg_s"])
+    assert np.all(np.isfinite(envelope)) and np.all(envelope < 1.01 * release)
