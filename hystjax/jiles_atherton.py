@@ -212,21 +212,35 @@ class JilesAtherton(RodModel):
                        direction=jnp.where(up, 1.0, -1.0).astype(h0.dtype), depth=zero,
                        overflow_count=zero, beyond_tip_count=zero, coarse_step_count=zero)
 
-    def _anhysteretic_at(self, h, iterations: int = 30):
+    def _anhysteretic_at(self, h, iterations: int = 60):
         """J (G) on the anhysteretic curve J = Js L((H + (alpha - D) J) / a) at applied field
-        ``h`` (Oe): Newton's method from sign(h) Js, kept within [-Js, Js]. The residual is
-        increasing in J wherever (alpha - D) Js / (3 a) < 1, the condition for a single-valued
-        anhysteretic curve, so the root is unique."""
+        ``h`` (Oe). The residual g(J) = J - Js L((H + (alpha - D) J) / a) is increasing in J
+        wherever (alpha - D) Js / (3 a) < 1, the condition for a single-valued anhysteretic
+        curve, so its one root lies in [-Js, Js], where g changes sign. Newton's method alone
+        can cycle between the ends: with a strong demagnetisation (D Js / 3a of 50 for a long
+        thin soft rod) g is steep near the root and nearly flat in saturation. So each step is
+        Newton's where it stays inside the bracket of the sign change, and bisection of the
+        bracket otherwise. The derivatives with respect to the parameters are the implicit
+        function's: one Newton step from the converged root, held constant."""
         beta = self.alpha - self.d_m
 
-        def newton(_, j):
-            x = (h + beta * j) / self.a
-            l_x, dl_x = _langevin_and_slope(x)
-            g = j - self.j_s * l_x
-            dg = 1.0 - self.j_s * beta * dl_x / self.a
-            return jnp.clip(j - g / dg, -self.j_s, self.j_s)
+        def residual(j):
+            l_x, dl_x = _langevin_and_slope((h + beta * j) / self.a)
+            return j - self.j_s * l_x, 1.0 - self.j_s * beta * dl_x / self.a
 
-        return jax.lax.fori_loop(0, iterations, newton, jnp.where(h >= 0, 1.0, -1.0) * self.j_s)
+        def step(_, carry):
+            j, lo, hi = carry
+            g, dg = residual(j)
+            lo, hi = jnp.where(g < 0, j, lo), jnp.where(g < 0, hi, j)
+            newton = j - g / dg
+            inside = (newton > lo) & (newton < hi)
+            return jnp.where(inside, newton, 0.5 * (lo + hi)), lo, hi
+
+        js = jax.lax.stop_gradient(self.j_s) * jnp.ones_like(h)
+        start = jnp.where(h >= 0, 1.0, -1.0) * 0.5 * js
+        root = jax.lax.stop_gradient(jax.lax.fori_loop(0, iterations, step, (start, -js, js))[0])
+        g, dg = residual(root)
+        return root - g / dg
 
     def update(self, state: JAState, h) -> JAState:
         h, s, j = self._step(state, h)

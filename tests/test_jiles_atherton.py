@@ -147,3 +147,40 @@ def test_simulator_runs_jiles_atherton_rods_and_its_work_equals_the_jacobi_chang
     print(f"\nJiles-Atherton rods, 3 orbits: work {work:.4e} J, dJ {delta_j:.4e} J")
     assert work < 0
     assert delta_j == pytest.approx(work, rel=1e-3)
+
+
+def test_a_long_soft_rod_starts_on_its_anhysteretic_curve():
+    """A HyMu-like material in a 95 x 1 mm rod (Js 25 kG, a 0.07 Oe, D 4.7e-4, so D Js / 3a is
+    56): the anhysteretic J at the 0.6 Oe tip, J = Js L((H + (alpha - D) J) / a), against
+    scipy's Brent root of the same equation, and its derivatives with respect to a and D
+    against central differences of those roots. Below saturation such a rod's internal field
+    is nearly zero, so J is near H / D = 1275 G. Newton's method from saturation cycles
+    between +-Js here (it gave 24,575 G)."""
+    from scipy.optimize import brentq
+
+    js, a, k, alpha, d, h = 25_000.0, 0.0706, 0.00804, 3.3e-6, 4.7067e-4, 0.6
+
+    def reference(a_, d_):
+        def g(j):
+            x = (h + (alpha - d_) * j) / a_
+            return j - js * (1.0 / np.tanh(x) - 1.0 / x)
+        return brentq(g, -js, js, xtol=1e-13, rtol=1e-15)
+
+    def rod(a_, d_):
+        return JilesAtherton(j_s=jnp.asarray(js), a=a_, k=jnp.asarray(k), alpha=jnp.asarray(alpha),
+                             c=jnp.asarray(0.1), d_m=d_, h_tip=jnp.asarray(h))
+
+    def jan(a_, d_):
+        return rod(a_, d_)._anhysteretic_at(jnp.asarray(h))
+
+    expected = reference(a, d)
+    assert 1200.0 < expected < h / d
+    assert float(jan(jnp.asarray(a), jnp.asarray(d))) == pytest.approx(expected, rel=1e-10)
+    grad = jax.grad(jan, argnums=(0, 1))(jnp.asarray(a), jnp.asarray(d))
+    for i, (step, base) in enumerate(((1e-6, a), (1e-9, d))):
+        args_plus, args_minus = [a, d], [a, d]
+        args_plus[i], args_minus[i] = base + step, base - step
+        fd = (reference(*args_plus) - reference(*args_minus)) / (2 * step)
+        assert float(grad[i]) == pytest.approx(fd, rel=1e-5)
+    b_tip = float(rod(jnp.asarray(a), jnp.asarray(d)).tip()[1])
+    assert 1200.0 < b_tip < h / d
