@@ -49,8 +49,6 @@ __all__ = ["MODEL_NAMES", "CrossValidation", "Experiments", "ModelFit", "compare
 
 #: The models ``hystjax fit --model`` fits, in the order it prints them.
 MODEL_NAMES = ("ge1964", "preisach", "flatley-henretty", "jiles-atherton")
-#: The models fitted to ring data as the material (in the internal field), carrying D_M.
-MATERIAL_MODELS = ("preisach",)
 #: Field samples of the lead-in from a tip to a branch's first field.
 LEAD_IN = 64
 #: L-BFGS steps of a fit.
@@ -243,23 +241,22 @@ JA_JS_MAX_G = 25_000.0
 
 def _jiles_atherton(theta, h_tip):
     return JilesAtherton(j_s=JA_JS_MAX_G * jax.nn.sigmoid(theta[0]), a=jnp.exp(theta[1]),
-                         k=jnp.exp(theta[2]),
-                         alpha=jnp.exp(theta[3]), c=jax.nn.sigmoid(theta[4]),
+                         k=jnp.exp(theta[2]), alpha=jnp.exp(theta[3]), c=jax.nn.sigmoid(theta[4]),
                          d_m=jnp.zeros_like(h_tip), h_tip=h_tip, substeps=2)
 
 
 def _jiles_atherton_start(ex: Experiments) -> np.ndarray:
-    """Two starts, rows: Js a tenth above the tip (below :data:`JA_JS_MAX_G`), alpha small, c = 0.2, and k at the
-    coercivity; a at the coercivity (a square loop) or where the anhysteretic slope Js / 3a is
-    the loop's mean slope B_tip / H_tip (a sheared rod loop, like a rig's)."""
+    """Two starts, rows: Js a tenth above the tip (below :data:`JA_JS_MAX_G`), alpha small,
+    c = 0.2, and k at the coercivity; a at the coercivity (a square loop) or where the
+    anhysteretic slope Js / 3a is the loop's mean slope B_tip / H_tip (a sheared rod loop, like
+    a rig's)."""
     h, b = _major(ex)
     h_c = max(float(np.interp(0.0, b, h)), 1e-3 * ex.h_tip)
     j_s = min(1.1 * ex.b_tip, 0.99 * JA_JS_MAX_G)
     rows = []
     for a in (h_c, max(h_c, j_s * ex.h_tip / (3.0 * ex.b_tip))):
         rows.append([math.log(j_s / (JA_JS_MAX_G - j_s)), math.log(a), math.log(h_c),
-                     math.log(1e-3 * h_c / ex.b_tip),
-                     math.log(0.2 / 0.8)])
+                     math.log(1e-3 * h_c / ex.b_tip), math.log(0.2 / 0.8)])
     return np.array(rows)
 
 
@@ -331,12 +328,11 @@ def fit_model(name: str, branches: Sequence[readers.Branch], *, d_m: float | Non
     ``design``: the Preisach fit's linear map (:func:`fitting.everett.design`) for the
     experiments it fits, when made already.
 
-    Ring data (``d_m`` given) are fitted in the rod's field H_e, except by the models of
-    :data:`MATERIAL_MODELS` (Preisach): its table is identified from the branches as measured,
-    in the internal field, and the model carries D_M, so the rod solves H_i = H_e - D_M B
-    exactly at every step (:mod:`hystjax.preisach`). Every model's errors are those of the rod
-    replaying the branches in H_e. A fitted Jiles-Atherton Js stays below
-    :data:`JA_JS_MAX_G`."""
+    Ring data (``d_m`` given) are fitted in the rod's field H_e, except by Preisach: its table is
+    identified from the branches as measured, in the internal field, and the model carries
+    D_M, so the rod solves H_i = H_e - D_M B exactly at every step (:mod:`hystjax.preisach`).
+    Its errors, like every model's, are those of the rod replaying the branches in H_e. A
+    fitted Jiles-Atherton Js stays below :data:`JA_JS_MAX_G`."""
     ex = experiments(branches, d_m=d_m) if ex is None else ex
 
     def table(kept):
@@ -344,7 +340,7 @@ def fit_model(name: str, branches: Sequence[readers.Branch], *, d_m: float | Non
         return workflow.fit_loops(loops, degree=degree, d_m=d_m).table
 
     material = None
-    if name in MATERIAL_MODELS and d_m:
+    if name == "preisach" and d_m:
         material = (experiments(branches), float(d_m))
     return _fit(name, branches, ex, weights, table, steps=steps, start=start, design=design,
                 material=material)
@@ -374,8 +370,8 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
          material=None) -> ModelFit:
     """Fit ``name`` to the experiments ``ex`` of ``items`` (branches or rig loops), weighted by
     ``weights``; ``table(kept items)`` makes the GE table. ``material``: (the experiments in
-    the internal field, D_M in Oe/G) for a model of the material (:data:`MATERIAL_MODELS`),
-    fitted to those and then given D_M."""
+    the internal field, D_M in Oe/G) for a Preisach table of the material, fitted to those and
+    then given D_M."""
     if name not in MODEL_NAMES:
         raise workflow.FitInputError(f"unknown model {name!r}: expected one of {', '.join(MODEL_NAMES)}")
     w = np.ones(len(items)) if weights is None else np.asarray(weights, dtype=float)
@@ -390,14 +386,12 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
             model = dataclasses.replace(model, d_m=jnp.asarray(material[1]))
     else:
         make, first = _TRANSFORMS[name]
-        fitted = ex if material is None else material[0]
-        data = _FitData(jnp.asarray(fitted.fields), jnp.asarray(fitted.direction),
-                        jnp.asarray(fitted.measured), jnp.asarray(fitted.compared * w[:, None]),
-                        jnp.asarray(fitted.b_tip**2 * float(np.sum(fitted.compared * w[:, None]))),
-                        jnp.asarray(fitted.h_tip), jnp.asarray(fitted.compared),
-                        jnp.asarray(np.zeros(len(fitted.names)) if fitted.centred is None
-                                    else fitted.centred))
-        theta = jnp.asarray(first(fitted) if start is None else start)
+        data = _FitData(jnp.asarray(ex.fields), jnp.asarray(ex.direction),
+                        jnp.asarray(ex.measured), jnp.asarray(ex.compared * w[:, None]),
+                        jnp.asarray(ex.b_tip**2 * float(np.sum(ex.compared * w[:, None]))),
+                        jnp.asarray(ex.h_tip), jnp.asarray(ex.compared),
+                        jnp.asarray(np.zeros(len(ex.names)) if ex.centred is None else ex.centred))
+        theta = jnp.asarray(first(ex) if start is None else start)
         if theta.ndim == 2:  # several starts: the one of the lowest objective
             theta = theta[int(np.nanargmin([float(_objective(name, t, data)) for t in theta]))]
         state = _OPTIMIZER.init(theta)
@@ -413,8 +407,6 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
         if math.isfinite(final) and final < best[0]:
             best = (final, theta)
         model, theta_end = make(best[1], jnp.asarray(ex.h_tip)), np.asarray(best[1])
-        if material is not None:
-            model = dataclasses.replace(model, d_m=jnp.asarray(material[1]))
     rms, mx, per = _errors(model, ex, w)
     return ModelFit(name, model, rms, mx, per, theta_end)
 

@@ -234,7 +234,8 @@ class JilesAtherton(RodModel):
             lo, hi = jnp.where(g < 0, j, lo), jnp.where(g < 0, hi, j)
             newton = j - g / dg
             inside = (newton > lo) & (newton < hi)
-            return jnp.where(inside, newton, 0.5 * (lo + hi)), lo, hi
+            nxt = jnp.where(inside, newton, 0.5 * (lo + hi))
+            return jnp.where(g == 0, j, nxt), lo, hi
 
         js = jax.lax.stop_gradient(self.j_s) * jnp.ones_like(h)
         start = jnp.where(h >= 0, 1.0, -1.0) * 0.5 * js
