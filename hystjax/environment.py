@@ -19,13 +19,22 @@ The numbers are those of the orbit and field modules (the same formulas, rearran
   is its value at the epoch plus 360.98564736629 deg/day times t. This is also more exact: the
   1982 expression evaluated at each time loses one ulp of a number of order 1e6 degrees at old
   epochs (1.6e-11 rad at 1964);
-* dipole: IGRF's Gauss coefficients are piecewise linear in time
+* "dipole": IGRF's Gauss coefficients are piecewise linear in time
   (:func:`hystjax.geomag.igrf_coefficients`), so the dipole moment is its value at the epoch,
   plus its rate there times t, plus, at each later IGRF epoch, the change of rate times the
   time since that epoch (zero before it). The field is then
   :func:`hystjax.geomag.dipole_field_ecef` with the moment turned into ECI, which is the same
   field turned afterwards;
-* "igrf": :func:`hystjax.geomag.igrf_field_ecef` at the Earth-fixed position, turned to ECI.
+* "axial-dipole": the same with IGRF's g10 term alone (g11 = h11 = 0): the untilted dipole
+  along the rotation axis, with g10's secular variation;
+* a user's dipole (``dipole_gauss_nT`` = (g10, g11, h11), nT, as Basilisk's centred dipole
+  takes it): that moment, constant in time;
+* "igrf": :func:`hystjax.geomag.igrf_field_ecef` to degree ``degree`` (1 to 13) at the
+  Earth-fixed position, turned to ECI.
+
+``earth_rotation`` False holds the Earth-fixed frame at its orientation at the epoch (the
+sidereal angle stays at its epoch value), as tools that keep the planet frame inertial do; the
+field then turns with the orbit only.
 
 Units: SI (s, m, m/s, rad, T), epochs in days since J2000.0 as in :mod:`hystjax.orbit`.
 """
@@ -47,7 +56,9 @@ SECONDS_PER_DAY = 86400.0
 GMST_RATE = float(np.deg2rad(360.98564736629)) / SECONDS_PER_DAY
 #: Seconds per Julian year, the time unit of the IGRF coefficients' rates.
 SECONDS_PER_YEAR = orbit_mod.DAYS_PER_JULIAN_YEAR * SECONDS_PER_DAY
-FIELDS = ("dipole", "igrf")
+FIELDS = ("dipole", "axial-dipole", "igrf")
+#: Highest degree of the packaged IGRF coefficients.
+MAX_DEGREE = 13
 
 
 class Environment(NamedTuple):
@@ -82,7 +93,9 @@ class EnvironmentPlan:
         knot_times: (E,) time of each IGRF epoch after this one, s after the epoch (a large
             number for the epochs before it, whose changes of rate are zero).
         knot_rate_changes: (E, 3) the change of the moment's rate there, A m^2/s.
-        field: "dipole" or "igrf" (static).
+        field: "dipole", "axial-dipole" or "igrf" (static).
+        degree: the IGRF expansion's degree for "igrf" (static).
+        earth_rotation: whether the Earth turns (static; see the module docstring).
     """
 
     semi_major_axis: jax.Array
@@ -101,6 +114,8 @@ class EnvironmentPlan:
     knot_times: jax.Array
     knot_rate_changes: jax.Array
     field: str = _pytree.static_field(default="dipole")
+    degree: int = _pytree.static_field(default=MAX_DEGREE)
+    earth_rotation: bool = _pytree.static_field(default=True)
 
 
 def _dipole_coefficients():
@@ -114,20 +129,52 @@ def _dipole_coefficients():
     return c.epochs, values, rates
 
 
-def plan(orbit: Orbit, field: str = "dipole") -> EnvironmentPlan:
+def check_field(field: str, degree: int | None = None, dipole_gauss_nT=None) -> None:
+    """Raise ValueError, naming the setting, for a field model this module does not have."""
+    if field not in FIELDS:
+        raise ValueError(f"field must be one of {', '.join(FIELDS)}, got {field!r}")
+    if degree is not None:
+        if field != "igrf":
+            raise ValueError(f"field_degree applies to the 'igrf' field only, not {field!r}")
+        if isinstance(degree, bool) or not isinstance(degree, int) or not 1 <= degree <= MAX_DEGREE:
+            raise ValueError(f"field_degree must be an integer from 1 to {MAX_DEGREE}, got {degree!r}")
+    if dipole_gauss_nT is not None:
+        if field != "dipole":
+            raise ValueError(f"dipole_gauss_nT applies to the 'dipole' field only, not {field!r}")
+        ok = (isinstance(dipole_gauss_nT, tuple) and len(dipole_gauss_nT) == 3
+              and all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+                      for v in dipole_gauss_nT))
+        if not ok or not any(dipole_gauss_nT):
+            raise ValueError("dipole_gauss_nT must be a tuple of three finite numbers (g10, g11, "
+                             f"h11) in nT, not all zero, got {dipole_gauss_nT!r}")
+
+
+def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
+         dipole_gauss_nT: tuple[float, float, float] | None = None,
+         earth_rotation: bool = True) -> EnvironmentPlan:
     """The time-independent part of the environment of ``orbit`` (see the module docstring).
 
     Args:
         orbit: the orbital elements (SI, epoch in days since J2000.0).
-        field: "dipole" (IGRF's tilted centred dipole) or "igrf" (IGRF-14 to degree 13).
+        field: "dipole" (IGRF's tilted centred dipole), "axial-dipole" (its g10 term alone) or
+            "igrf" (IGRF-14).
+        degree: the IGRF expansion's degree, 1 to 13 (default 13); "igrf" only.
+        dipole_gauss_nT: (g10, g11, h11), nT: a centred dipole of these Gauss coefficients,
+            constant in time, instead of IGRF's; "dipole" only.
+        earth_rotation: False holds the Earth-fixed frame at its epoch orientation.
     """
-    if field not in FIELDS:
-        raise ValueError(f"field must be 'dipole' or 'igrf', got {field!r}")
+    check_field(field, degree, dipole_gauss_nT)
     e = orbit.eccentricity
     rot = orbit_mod._rot1(-orbit.inclination) @ orbit_mod._rot3(-orbit.arg_perigee)
     year = orbit_mod.decimal_year(orbit.epoch)
     # the dipole moment, piecewise linear in time
     epochs, values, rates = _dipole_coefficients()
+    if field == "axial-dipole":  # g10 alone
+        values, rates = (jnp.zeros_like(a).at[..., 2].set(a[..., 2]) for a in (values, rates))
+    if dipole_gauss_nT is not None:  # the user's (g10, g11, h11), constant
+        g10, g11, h11 = dipole_gauss_nT
+        values = jnp.broadcast_to(jnp.asarray([g11, h11, g10], values.dtype), values.shape)
+        rates = jnp.zeros_like(rates)
     scale = 4 * jnp.pi * (geomag.REFERENCE_RADIUS_KM * 1e3) ** 3 / geomag.MU0 * 1e-9  # A m^2 / nT
     k = jnp.clip(jnp.searchsorted(epochs, year, side="right") - 1, 0, epochs.shape[0] - 1)
     moment = (values[k] + rates[k] * (year - epochs[k])) * scale
@@ -150,6 +197,8 @@ def plan(orbit: Orbit, field: str = "dipole") -> EnvironmentPlan:
         knot_times=jnp.where(later[:, 0], (epochs - year) * SECONDS_PER_YEAR, jnp.inf),
         knot_rate_changes=jnp.where(later, changes * scale / SECONDS_PER_YEAR, 0.0),
         field=field,
+        degree=MAX_DEGREE if degree is None else degree,
+        earth_rotation=bool(earth_rotation),
     )
 
 
@@ -194,9 +243,9 @@ def at(p: EnvironmentPlan, t) -> Environment:
     geomagnetic flux density (T) and the ECI->ECEF rotation. ``t`` may have leading axes (many
     times at once, e.g. every stage of a block of steps); the outputs then have them too."""
     r, v = state_eci(p, t)
-    angle = p.gmst + GMST_RATE * t
+    angle = p.gmst + (GMST_RATE if p.earth_rotation else 0.0) * t
     c_ei = orbit_mod._rot3(angle)
-    if p.field == "dipole":
+    if p.field != "igrf":
         m = _turn_z(angle, dipole_moment(p, t))  # ECI
         rr = vec3.dot(r, r)
         dist = jnp.sqrt(rr)
@@ -205,6 +254,6 @@ def at(p: EnvironmentPlan, t) -> Environment:
     else:
         r_ecef_km = vec3.matvec(c_ei, r) * 1e-3
         year = p.year + t / SECONDS_PER_YEAR
-        b_ecef = geomag.igrf_field_ecef(r_ecef_km, year) * 1e-9
+        b_ecef = geomag.igrf_field_ecef(r_ecef_km, year, max_degree=p.degree) * 1e-9
         b = _turn_z(angle, b_ecef)
     return Environment(r, v, b, c_ei)

@@ -236,8 +236,12 @@ def build(preset: dict, *, rod_model: rodmodel.Model | None = None) -> Scenario:
         rod_moment_per_gauss=per_gauss,
         rod_model=rod_model,
     )
+    gauss = run.get("dipole_gauss_nT")
     config = SimConfig(dt=float(run["dt_s"]), steps_per_save=int(run["steps_per_save"]),
-                       field=run["field"], rod_update=run["rod_update"])
+                       field=run["field"], rod_update=run["rod_update"],
+                       field_degree=run.get("field_degree"),
+                       dipole_gauss_nT=None if gauss is None else tuple(float(g) for g in gauss),
+                       earth_rotation=bool(run.get("earth_rotation", True)))
     deg = math.pi / 180.0
     initial = {
         "roll": ini["roll_deg"] * deg,

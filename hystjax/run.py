@@ -19,6 +19,7 @@ from .simulator import OUTPUT_UNITS, SimConfig, SimParams, SimState
 from .textfiles import write_text_atomic
 
 _AXES = ("x", "y", "z")
+_QUATERNION = ("s", "x", "y", "z")  # scalar first
 
 
 _chunk_runner = jax.jit(simulator.simulate, static_argnames=("config", "num_saves"))
@@ -37,7 +38,8 @@ def _layout(shapes: dict) -> list[tuple[str, str, str, int | None]]:
             base = name[4:] if name.startswith("rod_") else name
             cols.extend((f"rod{i + 1}_{base}", unit, name, i) for i in range(shape[0]))
         else:
-            cols.extend((f"{name}_{_AXES[i]}", unit, name, i) for i in range(shape[0]))
+            labels = _QUATERNION if name == "quaternion" else _AXES
+            cols.extend((f"{name}_{labels[i]}", unit, name, i) for i in range(shape[0]))
     return cols
 
 

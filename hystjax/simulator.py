@@ -96,8 +96,15 @@ class SimConfig:
     Attributes:
         dt: integration step, s.
         steps_per_save: accepted steps between saved observations.
-        field: "dipole" (tilted centred dipole from IGRF's first-degree terms) or "igrf"
-            (IGRF-14 to degree 13 with secular variation).
+        field: "dipole" (tilted centred dipole from IGRF's first-degree terms),
+            "axial-dipole" (IGRF's g10 term alone: the untilted dipole) or "igrf" (IGRF-14, to
+            degree 13 unless ``field_degree`` says otherwise), each with its secular variation
+            (:mod:`hystjax.environment`).
+        field_degree: the IGRF expansion's degree, 1 to 13 (None: 13); "igrf" only.
+        dipole_gauss_nT: (g10, g11, h11), nT: fly a centred dipole of these Gauss
+            coefficients, constant in time, instead of IGRF's (None: IGRF's); "dipole" only.
+        earth_rotation: False holds the Earth-fixed frame at its orientation at the epoch (for
+            comparisons with tools that keep the planet frame inertial).
         rod_update: "stage" (default) or "report" (see the module docstring).
         capacity: reversal-stack capacity per rod.
         gravity_gradient: include the gravity-gradient torque.
@@ -114,6 +121,9 @@ class SimConfig:
     dt: float = 10.0
     steps_per_save: int = 6
     field: str = "dipole"
+    field_degree: int | None = None
+    dipole_gauss_nT: tuple[float, float, float] | None = None
+    earth_rotation: bool = True
     rod_update: str = "stage"
     capacity: int = DEFAULT_CAPACITY
     gravity_gradient: bool = True
@@ -125,8 +135,9 @@ class SimConfig:
             raise ValueError(f"dt must be a positive number of seconds, got {self.dt!r}")
         if not (isinstance(self.steps_per_save, int) and self.steps_per_save >= 1):
             raise ValueError(f"steps_per_save must be a positive integer, got {self.steps_per_save!r}")
-        if self.field not in ("dipole", "igrf"):
-            raise ValueError(f"field must be 'dipole' or 'igrf', got {self.field!r}")
+        env_mod.check_field(self.field, self.field_degree, self.dipole_gauss_nT)
+        if not isinstance(self.earth_rotation, bool):
+            raise ValueError(f"earth_rotation must be True or False, got {self.earth_rotation!r}")
         if self.rod_update not in ("report", "stage"):
             raise ValueError(f"rod_update must be 'report' or 'stage', got {self.rod_update!r}")
 
@@ -166,16 +177,24 @@ class Prepared:
     inverse_inertia: jax.Array
 
 
+def environment_plan(params: SimParams, config: SimConfig) -> env_mod.EnvironmentPlan:
+    """The environment plan (:func:`hystjax.environment.plan`) of the orbit and the field
+    settings of ``config``."""
+    return env_mod.plan(params.orbit, config.field, degree=config.field_degree,
+                        dipole_gauss_nT=config.dipole_gauss_nT,
+                        earth_rotation=config.earth_rotation)
+
+
 def prepare(params: SimParams, config: SimConfig) -> Prepared:
-    """The run's invariants: the environment plan (:func:`hystjax.environment.plan`) and the
-    inverse inertia tensor."""
-    return Prepared(environment=env_mod.plan(params.orbit, config.field),
+    """The run's invariants: the environment plan (:func:`environment_plan`) and the inverse
+    inertia tensor."""
+    return Prepared(environment=environment_plan(params, config),
                     inverse_inertia=jnp.linalg.inv(params.spacecraft.inertia))
 
 
 def environment(params: SimParams, config: SimConfig, t) -> Environment:
     """Position, velocity and geomagnetic field (ECI, SI) at time t (s after the epoch)."""
-    return env_mod.at(env_mod.plan(params.orbit, config.field), t)
+    return env_mod.at(environment_plan(params, config), t)
 
 
 def rod_fields_oe(spacecraft: Spacecraft, b_body_t):
@@ -322,9 +341,16 @@ def initial_state(
     pitch=None,
     yaw=None,
     q_orbital=None,
-    rates_orbital=(0.0, 0.0, 0.0),
+    rates_orbital=None,
+    q_inertial=None,
+    rates_inertial=None,
 ) -> SimState:
-    """The state at t = 0 from an attitude and rates relative to the orbital frame.
+    """The state at t = 0 from an attitude and rates relative to the orbital frame, or
+    relative to inertial space.
+
+    The attitude is given one way: roll/pitch/yaw, ``q_orbital`` or ``q_inertial`` (none: the
+    orbital frame); the rates one way: ``rates_orbital`` or ``rates_inertial`` (none: zero
+    relative to the orbital frame).
 
     Args:
         roll, pitch, yaw: attitude relative to the orbital (local-vertical) frame, rad, in the
@@ -335,7 +361,11 @@ def initial_state(
             :func:`hystjax.attitude.dcm` (no conversion to angles, so it is exact at every
             attitude, roll = +-90 deg included).
         rates_orbital: (3,) body angular velocity relative to the orbital frame, body axes, rad/s
-            (zero: the body turns with the local vertical, once per orbit).
+            (zero, the default: the body turns with the local vertical, once per orbit).
+        q_inertial: the attitude as the unit quaternion (4,) taking ECI components to body
+            components, scalar first (:attr:`SimState.q`); divided by its norm.
+        rates_inertial: (3,) body angular velocity relative to inertial space, body axes,
+            rad/s (:attr:`SimState.omega`).
 
     The rods start on their major loops at the initial field along each rod (rule 1), on the
     branch given by the sign of dH/dt at t = 0 (eqs. 11-32: attitude motion, orbital motion and
@@ -344,16 +374,30 @@ def initial_state(
     sc = params.spacecraft
     env = environment(params, config, 0.0)
     c_oi = orbit_mod.orbital_frame(env.r_eci, env.v_eci)
-    if q_orbital is None:
-        angles = [jnp.asarray(0.0 if a is None else a) for a in (roll, pitch, yaw)]
-        c_bo = attitude.rpy_dcm(*angles)
-    elif roll is None and pitch is None and yaw is None:
-        c_bo = attitude.dcm(jnp.asarray(q_orbital))
+    ways = [name for name, given in (("roll/pitch/yaw", any(a is not None for a in (roll, pitch, yaw))),
+                                     ("q_orbital", q_orbital is not None),
+                                     ("q_inertial", q_inertial is not None)) if given]
+    if len(ways) > 1:
+        raise ValueError(f"initial_state: give the attitude one way, not as {' and '.join(ways)}")
+    if rates_orbital is not None and rates_inertial is not None:
+        raise ValueError("initial_state: give the rates as rates_orbital or as rates_inertial, not both")
+    if q_inertial is not None:
+        q = jnp.asarray(q_inertial)
+        q = q / jnp.linalg.norm(q)
+        c_bi = attitude.dcm(q)
     else:
-        raise ValueError("initial_state: give the attitude as roll/pitch/yaw or as q_orbital, not both")
-    c_bi = c_bo @ c_oi
-    q = attitude.quat_from_dcm(c_bi)
-    omega = jnp.asarray(rates_orbital) + c_bi @ orbit_mod.orbital_rate(env.r_eci, env.v_eci)
+        if q_orbital is None:
+            angles = [jnp.asarray(0.0 if a is None else a) for a in (roll, pitch, yaw)]
+            c_bo = attitude.rpy_dcm(*angles)
+        else:
+            c_bo = attitude.dcm(jnp.asarray(q_orbital))
+        c_bi = c_bo @ c_oi
+        q = attitude.quat_from_dcm(c_bi)
+    if rates_inertial is not None:
+        omega = jnp.asarray(rates_inertial) + jnp.zeros(3, q.dtype)
+    else:
+        rates = jnp.zeros(3, q.dtype) if rates_orbital is None else jnp.asarray(rates_orbital)
+        omega = rates + c_bi @ orbit_mod.orbital_rate(env.r_eci, env.v_eci)
 
     def fields_at(t, q):
         return rod_fields_oe(sc, attitude.dcm(q) @ environment(params, config, t).b_eci)
@@ -402,6 +446,9 @@ def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
         "magnetic_work": state.work,
         "overflow_count": state.rods.overflow_count,
         "beyond_tip_count": state.rods.beyond_tip_count,
+        "quaternion": state.q,
+        "position_eci": env.r_eci,
+        "velocity_eci": env.v_eci,
     }
 
 
@@ -443,6 +490,9 @@ OUTPUT_UNITS = {
     "magnetic_work": ("J", "magnetic work relative to the orbiting frame since t = 0"),
     "overflow_count": ("1", "reversal-stack overflows of each rod so far"),
     "beyond_tip_count": ("1", "accepted steps at or beyond the major-loop tip, each rod"),
+    "quaternion": ("1", "attitude quaternion taking ECI components to body components (s, x, y, z)"),
+    "position_eci": ("m", "position in ECI (x to the vernal equinox, z to the north pole)"),
+    "velocity_eci": ("m/s", "velocity in ECI"),
 }
 
 

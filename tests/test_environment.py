@@ -113,7 +113,7 @@ def test_igrf_field_plan_is_igrf_field_ecef_turned_to_eci():
 
 
 def test_plan_refuses_an_unknown_field():
-    with pytest.raises(ValueError, match="field must be 'dipole' or 'igrf', got 'wmm'"):
+    with pytest.raises(ValueError, match="field must be one of dipole, axial-dipole, igrf, got 'wmm'"):
         env_mod.plan(_eccentric_orbit("2024-05-01T00:00:00"), "wmm")
 
 

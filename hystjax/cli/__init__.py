@@ -2,7 +2,8 @@
 :mod:`.check`, :mod:`.fit`, :mod:`.sweep`, :mod:`.calibrate`), each with ``add_parser(sub)`` and
 ``run(args)``, on top of the ``hystjax`` and ``fitting`` libraries.
 
-    hystjax simulate [--preset NAME] [--orbits N] [--dt S] [--field dipole|igrf]
+    hystjax simulate [--preset NAME] [--orbits N] [--dt S] [--field dipole|axial-dipole|igrf]
+                     [--field-degree N] [--dipole-gauss G10,G11,H11] [--no-earth-rotation]
                      [--rod-update report|stage] [--curves FILE] [--out DIR]
     hystjax trace CURVES.json FIELD.csv [-o OUT.csv] [--initial-direction up|down]
                   [--capacity N] [--plot PLOT.png]

@@ -272,11 +272,10 @@ def prepare(spec: SweepSpec) -> Setup:
     dt = float(spec.dt_s if spec.dt_s is not None else config.dt)
     k = int(spec.steps_per_save if spec.steps_per_save is not None else config.steps_per_save)
     blocks = max(1, math.ceil(period / (dt * k)))
-    config = SimConfig(
+    config = dataclasses.replace(
+        config,  # the preset's field and rod coupling
         dt=period / (blocks * k),
         steps_per_save=k,
-        field=config.field,
-        rod_update=config.rod_update,
         capacity=spec.capacity,
         rod_branching=False,  # the members are vmapped: one path for all (SimConfig)
     )
