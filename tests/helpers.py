@@ -18,8 +18,11 @@ from hystjax import orbit as orbit_mod
 def scenario(name: str) -> presets.Scenario:
     """The preset ``name`` as :func:`hystjax.presets.build` makes it, built on first use and then
     shared by every test of the session (its arrays are immutable). The conftest fixtures
-    ``nwl`` and ``quetzal1`` return these."""
-    return presets.build(presets.get(name))
+    ``nwl`` and ``quetzal1`` return these. Built eagerly even when first called inside a traced
+    function (a loss that builds its preset), so the cache never holds a tracer, whichever test
+    of the session comes first."""
+    with jax.ensure_compile_time_eval():
+        return presets.build(presets.get(name))
 
 
 def assert_tree_allclose(actual, desired, *, rtol: float = 0.0, atol: float = 0.0,
