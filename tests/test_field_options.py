@@ -264,3 +264,35 @@ def test_simulate_names_a_bad_field_option(tmp_path, capsys, argv, words):
     err = capsys.readouterr().err
     assert rc == 2, err
     assert words in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def _calibrate_argv(tmp_path):
+    obs = tmp_path / "obs.csv"
+    obs.write_text("t_start [s],t_end [s],off_vertical_max [deg]\n0,600,30\n600,1200,29\n")
+    return ["calibrate", str(obs), "--fit", "rod_moment_scale", "--out", str(tmp_path / "c")]
+
+
+@pytest.mark.parametrize("command", ["sweep", "calibrate"])
+@pytest.mark.parametrize("argv, words", [
+    (["--field", "igrf", "--field-degree", "20"], "--field-degree 20: must be from 1 to 13"),
+    (["--field", "axial-dipole", "--field-degree", "3"], "--field-degree 3: applies to --field igrf only"),
+    (["--field", "dipole", "--dipole-gauss", "0,0,0"], "give three finite numbers G10,G11,H11"),
+])
+def test_sweep_and_calibrate_name_a_bad_field_option(tmp_path, capsys, command, argv, words):
+    base = (["sweep", "--preset", "nwl", "--n", "2", "--orbits", "1", "--out", str(tmp_path / "s")]
+            if command == "sweep" else _calibrate_argv(tmp_path))
+    rc = main([*base, "--no-progress", *argv] if command == "sweep" else [*base, *argv])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert words in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_a_sweep_flies_its_presets_field_settings():
+    from hystjax import sweep
+    from hystjax.sweep.spec import prepare
+
+    preset = presets.get("nwl")
+    preset["run"].update(field="igrf", field_degree=2, earth_rotation=False)
+    config = prepare(sweep.SweepSpec(preset, n=2, orbits=1)).config
+    assert (config.field, config.field_degree, config.earth_rotation) == ("igrf", 2, False)
+    assert not config.rod_branching  # and the sweep's own settings on top

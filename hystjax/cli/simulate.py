@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from ._common import fail
+from ._field import add_field_arguments, apply_field_options, field_label
 
 
 def add_parser(sub):
@@ -26,17 +27,7 @@ def add_parser(sub):
     m.add_argument("--preset", default="nwl", help="preset name: nwl or quetzal1 (default nwl)")
     m.add_argument("--orbits", type=float, help="length of the run, orbits (default: the preset's)")
     m.add_argument("--dt", type=float, help="integration step, s (default: the preset's)")
-    m.add_argument("--field", choices=["dipole", "axial-dipole", "igrf"],
-                   help="geomagnetic field model: IGRF's tilted centred dipole, its axial (g10) "
-                   "term alone, or IGRF-14 in full (default: the preset's)")
-    m.add_argument("--field-degree", type=int, metavar="N",
-                   help="IGRF expansion to degree N, 1 to 13 (with --field igrf; default 13)")
-    m.add_argument("--dipole-gauss", metavar="G10,G11,H11",
-                   help="fly a centred dipole of these Gauss coefficients (nT), constant in "
-                   "time, instead of IGRF's (with the dipole field)")
-    m.add_argument("--no-earth-rotation", action="store_true",
-                   help="hold the Earth-fixed frame at its epoch orientation (for comparisons "
-                   "with tools that keep the planet frame inertial)")
+    add_field_arguments(m)
     m.add_argument("--rod-update", choices=["stage", "report"],
                    help="rod coupling inside a step: B at every RK4 stage (the presets' default) "
                    "or the 1964 scheme (first order, biased; to reproduce the report)")
@@ -60,55 +51,6 @@ MAX_CSV_BYTES = 2 * 10**9
 ESTIMATE_STEPS_PER_S = 20_000.0
 #: The fewest RK4 steps per orbit ``hystjax simulate`` accepts.
 MIN_STEPS_PER_ORBIT = 20
-
-
-def _field_options(args, run_cfg: dict) -> str | None:
-    """Put --field-degree, --dipole-gauss and --no-earth-rotation into the run settings;
-    the one-line message naming the flag when they do not fit the field, else None."""
-    from ..environment import MAX_DEGREE, check_field
-
-    if args.field_degree is not None:
-        if not 1 <= args.field_degree <= MAX_DEGREE:
-            return f"--field-degree {args.field_degree}: must be from 1 to {MAX_DEGREE} (IGRF-14's degrees)"
-        if run_cfg["field"] != "igrf":
-            return (f"--field-degree {args.field_degree}: applies to --field igrf only (the field "
-                    f"is {run_cfg['field']!r})")
-        run_cfg["field_degree"] = args.field_degree
-    if args.dipole_gauss is not None:
-        try:
-            gauss = tuple(float(v) for v in args.dipole_gauss.split(","))
-        except ValueError:
-            gauss = ()
-        if run_cfg["field"] != "dipole":
-            return (f"--dipole-gauss {args.dipole_gauss}: applies to --field dipole only (the "
-                    f"field is {run_cfg['field']!r})")
-        if len(gauss) != 3 or not all(math.isfinite(g) for g in gauss) or not any(gauss):
-            return (f"--dipole-gauss {args.dipole_gauss!r}: give three finite numbers G10,G11,H11 "
-                    "in nT, not all zero (e.g. -29350,-1410,4545)")
-        run_cfg["dipole_gauss_nT"] = list(gauss)
-    if args.no_earth_rotation:
-        run_cfg["earth_rotation"] = False
-    gauss = run_cfg.get("dipole_gauss_nT")
-    try:
-        check_field(run_cfg["field"], run_cfg.get("field_degree"),
-                    None if gauss is None else tuple(float(g) for g in gauss))
-    except ValueError as exc:
-        flag = "--field-degree" if "degree" in str(exc) else "--field"
-        return f"{flag}: {exc}"
-    return None
-
-
-def field_label(config) -> str:
-    """The field settings in a few words, for plot titles: e.g. "igrf (degree 5) field,
-    Earth held"."""
-    if config.field == "igrf" and config.field_degree is not None:
-        label = f"igrf (degree {config.field_degree}) field"
-    elif config.dipole_gauss_nT is not None:
-        g10, g11, h11 = config.dipole_gauss_nT
-        label = f"dipole (g10 {g10:g}, g11 {g11:g}, h11 {h11:g} nT) field"
-    else:
-        label = f"{config.field} field"
-    return label if config.earth_rotation else label + ", Earth held"
 
 
 def run(args) -> int:
@@ -142,7 +84,7 @@ def run(args) -> int:
                        ("rod_update", args.rod_update), ("steps_per_save", args.steps_per_save)):
         if value is not None:
             run_cfg[key] = value
-    message = _field_options(args, run_cfg)
+    message = apply_field_options(args, run_cfg)
     if message:
         return fail(message)
     curves_doc = None

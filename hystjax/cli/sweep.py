@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from ._common import fail
+from ._field import add_field_arguments, apply_field_options
 
 DEFAULT_CHUNK = 64
 DEFAULT_OUT = "sweep"
@@ -62,6 +63,7 @@ def add_parser(sub) -> None:
         "residual_moment_z_A_m2, epoch_offset_days.",
     )
     p.add_argument("--preset", required=True, help="preset name: nwl or quetzal1")
+    add_field_arguments(p)
     p.add_argument("--curves", metavar="FILE", help="the rods' model for every member: a "
                    "reference-curve table or a hystjax-rod-model/1 file (JSON); default the "
                    "preset's table")
@@ -179,6 +181,10 @@ def run(args) -> int:
         return fail(
             f"--preset {args.preset!r}: unknown; choose one of {', '.join(presets.PRESETS)}"
         )
+    preset = presets.get(args.preset)
+    message = apply_field_options(args, preset["run"])
+    if message:
+        return fail(message)
     out = Path(args.out)
     chunk = args.chunk
     if chunk is None:
@@ -190,7 +196,7 @@ def run(args) -> int:
                 pass  # run_sweep reports the bad manifest
     try:
         spec = sweep.SweepSpec(
-            args.preset,
+            preset,
             n=args.n,
             orbits=args.orbits,
             seed=args.seed,
