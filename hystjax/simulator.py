@@ -43,7 +43,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from . import _pytree, attitude, rodmodel, vec3
+from . import _pytree, attitude, rodmodel, sun, vec3
 from . import environment as env_mod
 from . import orbit as orbit_mod
 from .environment import Environment
@@ -420,6 +420,8 @@ def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
     lat, lon, alt = orbit_mod.geodetic(env.c_ei @ env.r_eci)
     inertia = params.spacecraft.inertia
     deg = jnp.rad2deg
+    sun_eci = sun.sun_position_eci(params.orbit.epoch + state.t / 86400.0)
+    to_sun = sun_eci - env.r_eci
     return {
         "t": state.t,
         "orbit": state.t / params.orbit.period,
@@ -449,6 +451,8 @@ def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
         "quaternion": state.q,
         "position_eci": env.r_eci,
         "velocity_eci": env.v_eci,
+        "sun_body": c_bi @ (to_sun / jnp.linalg.norm(to_sun)),
+        "shadow_fraction": sun.shadow_fraction(env.r_eci, sun_eci),
     }
 
 
@@ -493,6 +497,8 @@ OUTPUT_UNITS = {
     "quaternion": ("1", "attitude quaternion taking ECI components to body components (s, x, y, z)"),
     "position_eci": ("m", "position in ECI (x to the vernal equinox, z to the north pole)"),
     "velocity_eci": ("m/s", "velocity in ECI"),
+    "sun_body": ("1", "unit vector from the satellite to the Sun, body axes (hystjax.sun)"),
+    "shadow_fraction": ("1", "fraction of the Sun's disc not hidden by the Earth (1: sunlit, 0: umbra)"),
 }
 
 
