@@ -378,7 +378,8 @@ def initial_state(
                                      ("q_orbital", q_orbital is not None),
                                      ("q_inertial", q_inertial is not None)) if given]
     if len(ways) > 1:
-        raise ValueError(f"initial_state: give the attitude one way, not as {' and '.join(ways)}")
+        both = "both" if len(ways) == 2 else "all of"
+        raise ValueError(f"initial_state: give the attitude one way, not {both} {' and '.join(ways)}")
     if rates_orbital is not None and rates_inertial is not None:
         raise ValueError("initial_state: give the rates as rates_orbital or as rates_inertial, not both")
     if q_inertial is not None:
