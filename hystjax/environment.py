@@ -32,6 +32,10 @@ The numbers are those of the orbit and field modules (the same formulas, rearran
 * "igrf": :func:`hystjax.geomag.igrf_field_ecef` to degree ``degree`` (1 to 13) at the
   Earth-fixed position, turned to ECI.
 
+A plan made with ``sun`` also gives the Sun's position (:func:`hystjax.sun.sun_position_eci`)
+and the fraction of its disc in view past the Earth (:func:`hystjax.sun.shadow_fraction`), for
+the radiation pressure.
+
 ``earth_rotation`` False holds the Earth-fixed frame at its orientation at the epoch (the
 sidereal angle stays at its epoch value), as tools that keep the planet frame inertial do; the
 field then turns with the orbit only.
@@ -49,6 +53,7 @@ import numpy as np
 
 from . import _pytree, geomag, vec3
 from . import orbit as orbit_mod
+from . import sun as sun_mod
 from .orbit import Orbit
 
 SECONDS_PER_DAY = 86400.0
@@ -63,12 +68,16 @@ MAX_DEGREE = 13
 
 class Environment(NamedTuple):
     """Orbit and field at one time: position (m) and velocity (m/s) in ECI, the geomagnetic
-    flux density in ECI (T), and the ECI->ECEF rotation matrix."""
+    flux density in ECI (T), and the ECI->ECEF rotation matrix; with a plan made with ``sun``,
+    also the Sun's geocentric position in ECI (m, :func:`hystjax.sun.sun_position_eci`) and
+    the fraction of its disc in view (:func:`hystjax.sun.shadow_fraction`), else None."""
 
     r_eci: jax.Array
     v_eci: jax.Array
     b_eci: jax.Array
     c_ei: jax.Array
+    sun_eci: jax.Array | None = None
+    sun_visible: jax.Array | None = None
 
 
 @_pytree.dataclass
@@ -87,6 +96,7 @@ class EnvironmentPlan:
         p_node, q_node: (3,) the perifocal x (to perigee) and y axes in the node frame
             (R1(-i) R3(-argp) applied to them), dimensionless.
         gmst: Greenwich sidereal angle at the epoch, rad.
+        epoch: the epoch, days since J2000.0.
         year: decimal year of the epoch, years.
         moment: (3,) dipole moment at the epoch, Earth-fixed, A m^2 (dipole field).
         moment_rate: (3,) its rate at the epoch, A m^2/s.
@@ -96,6 +106,7 @@ class EnvironmentPlan:
         field: "dipole", "axial-dipole" or "igrf" (static).
         degree: the IGRF expansion's degree for "igrf" (static).
         earth_rotation: whether the Earth turns (static; see the module docstring).
+        sun: whether :func:`at` gives the Sun and the shadow too (static).
     """
 
     semi_major_axis: jax.Array
@@ -108,6 +119,7 @@ class EnvironmentPlan:
     p_node: jax.Array
     q_node: jax.Array
     gmst: jax.Array
+    epoch: jax.Array
     year: jax.Array
     moment: jax.Array
     moment_rate: jax.Array
@@ -116,6 +128,7 @@ class EnvironmentPlan:
     field: str = _pytree.static_field(default="dipole")
     degree: int = _pytree.static_field(default=MAX_DEGREE)
     earth_rotation: bool = _pytree.static_field(default=True)
+    sun: bool = _pytree.static_field(default=False)
 
 
 def _dipole_coefficients():
@@ -151,7 +164,7 @@ def check_field(field: str, degree: int | None = None, dipole_gauss_nT=None) -> 
 
 def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
          dipole_gauss_nT: tuple[float, float, float] | None = None,
-         earth_rotation: bool = True) -> EnvironmentPlan:
+         earth_rotation: bool = True, sun: bool = False) -> EnvironmentPlan:
     """The time-independent part of the environment of ``orbit`` (see the module docstring).
 
     Args:
@@ -162,6 +175,7 @@ def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
         dipole_gauss_nT: (g10, g11, h11), nT: a centred dipole of these Gauss coefficients,
             constant in time, instead of IGRF's; "dipole" only.
         earth_rotation: False holds the Earth-fixed frame at its epoch orientation.
+        sun: :func:`at` gives the Sun's position and the shadow fraction as well.
     """
     check_field(field, degree, dipole_gauss_nT)
     e = orbit.eccentricity
@@ -191,6 +205,7 @@ def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
         p_node=rot[..., :, 0],
         q_node=rot[..., :, 1],
         gmst=orbit_mod.gmst_rad(orbit.epoch),
+        epoch=orbit.epoch,
         year=year,
         moment=moment,
         moment_rate=rates[k] * scale / SECONDS_PER_YEAR,
@@ -199,6 +214,7 @@ def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
         field=field,
         degree=MAX_DEGREE if degree is None else degree,
         earth_rotation=bool(earth_rotation),
+        sun=bool(sun),
     )
 
 
@@ -256,4 +272,7 @@ def at(p: EnvironmentPlan, t) -> Environment:
         year = p.year + t / SECONDS_PER_YEAR
         b_ecef = geomag.igrf_field_ecef(r_ecef_km, year, max_degree=p.degree) * 1e-9
         b = _turn_z(angle, b_ecef)
-    return Environment(r, v, b, c_ei)
+    if not p.sun:
+        return Environment(r, v, b, c_ei)
+    sun_eci = sun_mod.sun_position_eci(p.epoch + t / SECONDS_PER_DAY)
+    return Environment(r, v, b, c_ei, sun_eci, sun_mod.shadow_fraction(r, sun_eci))

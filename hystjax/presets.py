@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from . import design, rodmodel
+from . import design, rodmodel, surface
 from .curves import CurvesFile, ReferenceCurves, read_curves_file
 from .orbit import Orbit
 from .simulator import SimConfig, SimParams, SimState, Spacecraft, initial_state
@@ -147,6 +147,8 @@ QUETZAL1 = {
              "pole_factor": design.GE_POLE_FACTOR},
         ],
         "curves": "datasheet-hymu80-rod-95x1mm",
+        "facets": {"box_m": [0.1, 0.1, 0.1135], "offset_m": [0.0, 0.0, 0.0], "specular": 0.1,
+                   "diffuse": 0.2},
     },
     "initial": {"roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0, "rates_orbital_deg_s": [25.0, -25.0, 25.0]},
     "run": {"orbits": 2.0, "dt_s": 0.5, "steps_per_save": 20, "field": "dipole", "rod_update": "stage"},
@@ -155,6 +157,9 @@ QUETZAL1 = {
         "spacecraft.inertia_kg_m2": "assumed: a 1.2 kg 1U cube (10 cm sides) with the mass slightly "
         "concentrated along Z",
         "spacecraft.rods.pole_factor": "assumed equal to the GE report's 0.73 (which is for l/d = 545 rods)",
+        "spacecraft.facets": "assumed: the CubeSat standard's 1U box, 10 x 10 x 11.35 cm, centred on "
+        "the centre of mass; 10 % specular and 20 % diffuse reflection, a mix of solar cells and "
+        "anodised aluminium (used only with the solar-pressure torque, off by default)",
         "spacecraft.curves": "datasheet-path table (fitting.datasheet) of a 95 x 1 mm HyMu-80 rod from "
         "recalled vendor values (Bs 7.4 kG, Br 3.5 kG, Hc 0.012 Oe), tip 0.6 Oe: SYNTHETIC, not a "
         "measurement of Quetzal-1's rods",
@@ -235,13 +240,17 @@ def build(preset: dict, *, rod_model: rodmodel.Model | None = None) -> Scenario:
         rod_axes=axes,
         rod_moment_per_gauss=per_gauss,
         rod_model=rod_model,
+        facets=None if "facets" not in s else surface.box(
+            s["facets"]["box_m"], specular=s["facets"]["specular"],
+            diffuse=s["facets"]["diffuse"], offset_m=s["facets"]["offset_m"]),
     )
     gauss = run.get("dipole_gauss_nT")
     config = SimConfig(dt=float(run["dt_s"]), steps_per_save=int(run["steps_per_save"]),
                        field=run["field"], rod_update=run["rod_update"],
                        field_degree=run.get("field_degree"),
                        dipole_gauss_nT=None if gauss is None else tuple(float(g) for g in gauss),
-                       earth_rotation=bool(run.get("earth_rotation", True)))
+                       earth_rotation=bool(run.get("earth_rotation", True)),
+                       solar_pressure=bool(run.get("solar_pressure", False)))
     deg = math.pi / 180.0
     initial = {
         "roll": ini["roll_deg"] * deg,

@@ -43,7 +43,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from . import _pytree, attitude, rodmodel, sun, vec3
+from . import _pytree, attitude, rodmodel, solar_pressure, sun, vec3
 from . import environment as env_mod
 from . import orbit as orbit_mod
 from .environment import Environment
@@ -68,6 +68,8 @@ class Spacecraft:
         rod_model: the rod material's model, shared by all rods (:mod:`hystjax.rodmodel`: a
             GE :class:`~hystjax.curves.ReferenceCurves` table, or a
             :class:`~hystjax.rodmodel.RodModel` such as Flatley-Henretty); H in Oe, B in G.
+        facets: the outer surface (:class:`hystjax.surface.Facets`, m and m^2, body axes) for
+            the solar-radiation-pressure torque, or None.
     """
 
     inertia: jax.Array
@@ -75,6 +77,7 @@ class Spacecraft:
     rod_axes: jax.Array
     rod_moment_per_gauss: jax.Array
     rod_model: rodmodel.Model
+    facets: object = None
 
     @property
     def num_rods(self) -> int:
@@ -109,6 +112,9 @@ class SimConfig:
         capacity: reversal-stack capacity per rod.
         gravity_gradient: include the gravity-gradient torque.
         magnetic: include the magnetic torques (rods and residual moment).
+        solar_pressure: include the solar-radiation-pressure torque on the spacecraft's facets
+            (:mod:`hystjax.solar_pressure`, with the Earth's shadow); needs
+            ``Spacecraft.facets``.
         rod_branching: the rod update takes the full path of eqs. (62)-(68) only in steps where
             a rod's field passes an end point of its curve or a push finds its stack full, and a
             short path from the curves it can follow otherwise (:func:`hystjax.hysteresis.
@@ -128,6 +134,7 @@ class SimConfig:
     capacity: int = DEFAULT_CAPACITY
     gravity_gradient: bool = True
     magnetic: bool = True
+    solar_pressure: bool = False
     rod_branching: bool = True
 
     def __post_init__(self):
@@ -182,7 +189,7 @@ def environment_plan(params: SimParams, config: SimConfig) -> env_mod.Environmen
     settings of ``config``."""
     return env_mod.plan(params.orbit, config.field, degree=config.field_degree,
                         dipole_gauss_nT=config.dipole_gauss_nT,
-                        earth_rotation=config.earth_rotation)
+                        earth_rotation=config.earth_rotation, sun=config.solar_pressure)
 
 
 def prepare(params: SimParams, config: SimConfig) -> Prepared:
@@ -216,16 +223,26 @@ def _torques(params, config, env, q, omega, rod_b_g):
     tau_mag = vec3.cross(moment, b_body)
     tau_gg = tau_gg if config.gravity_gradient else zero
     tau_mag = tau_mag if config.magnetic else zero
-    return tau_gg, tau_mag, b_body, c_bi
+    tau_srp = zero
+    if config.solar_pressure:
+        if sc.facets is None:
+            raise ValueError("solar_pressure needs the spacecraft's facets (Spacecraft.facets, "
+                             "hystjax.surface)")
+        to_sun = env.sun_eci - env.r_eci
+        distance = jnp.sqrt(vec3.dot(to_sun, to_sun))
+        _, tau_srp = solar_pressure.force_and_torque(
+            sc.facets, vec3.matvec(c_bi, to_sun / distance),
+            solar_pressure.pressure(distance, env.sun_visible))
+    return tau_gg, tau_mag, tau_srp, b_body, c_bi
 
 
 def _derivatives(params, config, env, q, omega, rod_b_g, inverse_inertia=None):
     inertia = params.spacecraft.inertia
     if inverse_inertia is None:
         inverse_inertia = jnp.linalg.inv(inertia)
-    tau_gg, tau_mag, _, c_bi = _torques(params, config, env, q, omega, rod_b_g)
+    tau_gg, tau_mag, tau_srp, _, c_bi = _torques(params, config, env, q, omega, rod_b_g)
     gyro = vec3.cross(omega, vec3.matvec(inertia, omega))
-    omega_dot = vec3.matvec(inverse_inertia, tau_gg + tau_mag - gyro)
+    omega_dot = vec3.matvec(inverse_inertia, tau_gg + tau_mag + tau_srp - gyro)
     q_dot = attitude.quat_derivative(q, omega)
     h = vec3.cross(env.r_eci, env.v_eci)
     omega_orbit_b = vec3.matvec(c_bi, h / vec3.dot(env.r_eci, env.r_eci))  # orbit.orbital_rate
@@ -413,7 +430,8 @@ def initial_state(
 def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
     """The outputs at one state (see :data:`OUTPUT_UNITS` for names and units)."""
     env = environment(params, config, state.t)
-    tau_gg, tau_mag, b_body, c_bi = _torques(params, config, env, state.q, state.omega, state.rods.b)
+    tau_gg, tau_mag, tau_srp, b_body, c_bi = _torques(params, config, env, state.q, state.omega,
+                                                      state.rods.b)
     c_oi = orbit_mod.orbital_frame(env.r_eci, env.v_eci)
     c_bo = c_bi @ c_oi.T
     th1, th2, th3 = attitude.classical_euler_angles(c_bo)
@@ -439,6 +457,7 @@ def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
         "rod_depth": state.rods.depth,
         "torque_gg": tau_gg,
         "torque_mag": tau_mag,
+        "torque_srp": tau_srp,
         "field_body": b_body * 1e9,
         "field_orbital": c_oi @ env.b_eci * 1e9,
         "latitude": deg(lat),
@@ -484,6 +503,7 @@ OUTPUT_UNITS = {
     "rod_depth": ("1", "reversal-stack depth J of each rod"),
     "torque_gg": ("N m", "gravity-gradient torque, body axes"),
     "torque_mag": ("N m", "magnetic torque (rods and residual moment), body axes"),
+    "torque_srp": ("N m", "solar-radiation-pressure torque, body axes (zero unless switched on)"),
     "field_body": ("nT", "geomagnetic field, body axes"),
     "field_orbital": ("nT", "geomagnetic field, orbital axes (x: R zenith, y: P along-track, z: Q normal)"),
     "latitude": ("deg", "geodetic latitude"),

@@ -3,7 +3,7 @@ plotted.
 
     hystjax simulate [--preset NAME] [--orbits N] [--dt S] [--field dipole|axial-dipole|igrf]
                      [--field-degree N] [--dipole-gauss G10,G11,H11] [--no-earth-rotation]
-                     [--rod-update report|stage] [--curves FILE] [--out DIR]
+                     [--solar-pressure] [--rod-update report|stage] [--curves FILE] [--out DIR]
 """
 
 from __future__ import annotations
@@ -28,6 +28,9 @@ def add_parser(sub):
     m.add_argument("--orbits", type=float, help="length of the run, orbits (default: the preset's)")
     m.add_argument("--dt", type=float, help="integration step, s (default: the preset's)")
     add_field_arguments(m)
+    m.add_argument("--solar-pressure", action="store_true",
+                   help="add the solar-radiation-pressure torque on the preset's facets (with "
+                   "the Earth's shadow; quetzal1 has them)")
     m.add_argument("--rod-update", choices=["stage", "report"],
                    help="rod coupling inside a step: B at every RK4 stage (the presets' default) "
                    "or the 1964 scheme (first order, biased; to reproduce the report)")
@@ -87,6 +90,11 @@ def run(args) -> int:
     message = apply_field_options(args, run_cfg)
     if message:
         return fail(message)
+    if args.solar_pressure:
+        if "facets" not in preset["spacecraft"]:
+            return fail(f"--solar-pressure: the {args.preset} preset has no facets (its outer "
+                        "surface); quetzal1 has")
+        run_cfg["solar_pressure"] = True
     curves_doc = None
     if args.curves:
         curves_doc = read_model_file(args.curves)
@@ -180,8 +188,9 @@ def run(args) -> int:
                     for name, (unit, desc) in run.OUTPUT_UNITS.items()},
     }
     run.write_summary(out / "summary.json", summary)
-    title = (f"{preset['name']}: {field_label(config)}, dt {config.dt:g} s, {config.rod_update} "
-             "rod update")
+    title = (f"{preset['name']}: {field_label(config)}"
+             f"{', solar pressure' if config.solar_pressure else ''}, dt {config.dt:g} s, "
+             f"{config.rod_update} rod update")
     plot_rods(obs, params.spacecraft.rod_model, out / "rods_bh.png", title=title)
     if metric == "off_vertical":
         envelope = judged["off_vertical_max_deg_per_orbit"]

@@ -1,0 +1,97 @@
+"""The spacecraft's outer surface as flat facets, for the surface forces (solar radiation
+pressure, :mod:`hystjax.solar_pressure`).
+
+A facet is a flat plate with an area, an outward unit normal, a centre of pressure and optical
+coefficients: the fractions of the incident light reflected specularly and diffusely (the rest
+is absorbed). :func:`box` makes the six faces of a rectangular body, and :func:`concat` joins
+sets of facets (a box and its panels or booms). Shadowing of one facet by another is not
+modelled: exact for a convex body such as a box, an approximation for panels that can shade it.
+
+Units: m, m^2; body axes.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _pytree
+
+
+@_pytree.dataclass
+class Facets:
+    """Flat facets (F of them), all fields arrays (trainable, vmappable).
+
+    Attributes:
+        area: (F,) area of each facet, m^2.
+        normal: (F, 3) outward unit normal, body axes.
+        centre: (F, 3) centre of pressure relative to the centre of mass, body axes, m.
+        specular: (F,) fraction of the incident light reflected specularly, 0-1.
+        diffuse: (F,) fraction reflected diffusely (Lambertian), 0-1; specular + diffuse <= 1,
+            the rest absorbed.
+    """
+
+    area: jax.Array
+    normal: jax.Array
+    centre: jax.Array
+    specular: jax.Array
+    diffuse: jax.Array
+
+    @property
+    def count(self) -> int:
+        return self.area.shape[-1]
+
+
+def facets(area, normal, centre, specular, diffuse) -> Facets:
+    """Facets from array-likes, checked: positive areas, unit normals (normalised here), and
+    optical fractions in [0, 1] with specular + diffuse <= 1. Raises ValueError naming the
+    field and the facet."""
+    area = np.atleast_1d(np.asarray(area, np.float64))
+    n = area.shape[0]
+    normal = np.asarray(normal, np.float64).reshape(n, 3)
+    centre = np.asarray(centre, np.float64).reshape(n, 3)
+    specular = np.broadcast_to(np.asarray(specular, np.float64), (n,))
+    diffuse = np.broadcast_to(np.asarray(diffuse, np.float64), (n,))
+    for name, values, ok in (("area", area, area > 0),
+                             ("specular", specular, (specular >= 0) & (specular <= 1)),
+                             ("diffuse", diffuse, (diffuse >= 0) & (diffuse <= 1)),
+                             ("specular + diffuse", specular + diffuse, specular + diffuse <= 1 + 1e-12)):
+        bad = np.flatnonzero(~(ok & np.isfinite(values)))
+        if bad.size:
+            raise ValueError(f"facets: {name} of facet {bad[0]} is {float(values[bad[0]]):g}; "
+                             + ("must be positive" if name == "area" else "must be in [0, 1]"))
+    length = np.linalg.norm(normal, axis=1)
+    bad = np.flatnonzero(~(np.isfinite(length) & (length > 0)))
+    if bad.size:
+        raise ValueError(f"facets: normal of facet {bad[0]} is {normal[bad[0]].tolist()}; "
+                         "must be a nonzero vector")
+    if not np.all(np.isfinite(centre)):
+        raise ValueError("facets: every centre must be finite (m)")
+    f = lambda x: jnp.asarray(x, jnp.float64)
+    return Facets(f(area), f(normal / length[:, None]), f(centre), f(specular), f(diffuse))
+
+
+def box(size_m, *, specular=0.1, diffuse=0.2, offset_m=(0.0, 0.0, 0.0)) -> Facets:
+    """The six faces of a rectangular box of edges ``size_m`` = (x, y, z), m, aligned with the
+    body axes, its centre at ``offset_m`` (m) from the centre of mass; optical fractions shared
+    by all faces (defaults: a CubeSat's mix of solar cells and anodised aluminium, assumed)."""
+    size = np.asarray(size_m, np.float64)
+    if size.shape != (3,) or not np.all(size > 0):
+        raise ValueError(f"box: size_m must be three positive lengths (m), got {size_m!r}")
+    offset = np.asarray(offset_m, np.float64)
+    normals, centres, areas = [], [], []
+    for axis in range(3):
+        others = [size[i] for i in range(3) if i != axis]
+        for sign in (1.0, -1.0):
+            n = np.zeros(3)
+            n[axis] = sign
+            normals.append(n)
+            centres.append(offset + n * size[axis] / 2)
+            areas.append(others[0] * others[1])
+    return facets(areas, normals, centres, specular, diffuse)
+
+
+def concat(*parts: Facets) -> Facets:
+    """One set of facets from several."""
+    return jax.tree_util.tree_map(lambda *a: jnp.concatenate(a, axis=0), *parts)
