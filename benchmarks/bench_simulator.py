@@ -4,8 +4,9 @@ Prints its figures.
     python benchmarks/bench_simulator.py [--steps N] [--batch B] [--batch-steps M] [--default-schedule]
 
 For the nwl preset (4 rods) with the dipole and with IGRF-14 (degree 13): simulated RK4 steps per
-second for one trajectory and for a vmapped batch of B trajectories, the compile time of each,
-and (unless --no-cli) the wall time of ``hystjax simulate`` with no arguments, cold (no
+second for one trajectory and for a vmapped batch of B trajectories, the compile time of each;
+for quetzal1 (2 rods, its box moved 1 cm off the centre of mass) the same with the surface
+torques off, with solar pressure, with the aerodynamic torque and with both; and (unless --no-cli) the wall time of ``hystjax simulate`` with no arguments, cold (no
 compilation cache) and warm. XLA's sequential CPU schedule is selected first, as the ``hystjax``
 command does (:mod:`hystjax.xla_cpu`); ``--default-schedule`` keeps XLA's default.
 """
@@ -23,9 +24,11 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
+import dataclasses  # noqa: E402
+
 import jax.numpy as jnp  # noqa: E402
 
-from hystjax import presets, simulator  # noqa: E402
+from hystjax import presets, simulator, surface  # noqa: E402
 from hystjax.xla_cpu import prefer_sequential_schedule  # noqa: E402
 
 
@@ -37,6 +40,36 @@ def _bench(fn, *args):
     t0 = time.perf_counter()
     jax.block_until_ready(compiled(*args))
     return compile_s, time.perf_counter() - t0
+
+
+def _surface_torques(args) -> None:
+    """quetzal1 with its box 1 cm off the centre of mass: one trajectory and a batch, with the
+    surface torques off and on."""
+    params, config, initial, _ = presets.build(presets.get("quetzal1"))
+    sc = dataclasses.replace(params.spacecraft, facets=surface.box((0.1, 0.1, 0.1135),
+                                                                   offset_m=(0.0, 0.0, 0.01)))
+    params = dataclasses.replace(params, spacecraft=sc)
+    base = None
+    for srp, aero in ((False, False), (True, False), (False, True), (True, True)):
+        cfg = dataclasses.replace(config, steps_per_save=10, solar_pressure=srp, aerodynamic=aero)
+        s0 = jax.jit(simulator.initial_state, static_argnums=1)(params, cfg, **initial)
+        one = jax.jit(lambda p, s, cfg=cfg: simulator.simulate(p, cfg, s, args.steps // 10))
+        c1, r1 = _bench(one, params, s0)
+        rates = jnp.linspace(-0.4, 0.4, args.batch)[:, None] * jnp.ones(3)
+        states = jax.vmap(lambda w, cfg=cfg: simulator.initial_state(
+            params, cfg, rates_orbital=w))(rates)
+        cfg_b = dataclasses.replace(cfg, rod_branching=False)
+        many = jax.jit(jax.vmap(lambda s, cfg=cfg_b: simulator.simulate(
+            params, cfg, s, args.batch_steps // 10)))
+        cb, rb = _bench(many, states)
+        one_rate, many_rate = args.steps / r1, args.batch * args.batch_steps / rb
+        base = base or (one_rate, many_rate)
+        label = {(False, False): "none", (True, False): "solar pressure", (False, True): "aero",
+                 (True, True): "aero + solar pressure"}[(srp, aero)]
+        print(f"quetzal1 surface torques {label:22s} one trajectory {one_rate:9,.0f} steps/s "
+              f"(x{base[0] / one_rate:4.2f} slower, compile {c1:5.2f} s); batch {args.batch} "
+              f"{many_rate:10,.0f} trajectory-steps/s (x{base[1] / many_rate:4.2f} slower, compile "
+              f"{cb:5.2f} s)")
 
 
 def main() -> None:
@@ -67,6 +100,7 @@ def main() -> None:
         total = args.batch * args.batch_steps
         print(f"{field:6s} batch {args.batch:>5d} x {args.batch_steps:,d} steps  compile {cb:6.2f} s  "
               f"run {rb:7.3f} s  {total / rb:10,.0f} trajectory-steps/s")
+    _surface_torques(args)
     # reverse-mode memory: fixed number of steps, more or fewer saves (checkpointed inner block)
     params, config, initial, _ = presets.build(presets.get("nwl"))
     total = 2400

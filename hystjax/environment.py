@@ -10,7 +10,9 @@ environment at any time with only the time-dependent arithmetic. Both are pure J
 differentiable with respect to every orbital element, the epoch included, because the plan is
 computed inside the caller's traced function (outside its integration loop).
 
-The numbers are those of the orbit and field modules (the same formulas, rearranged):
+The numbers are those of the orbit and field modules (the same formulas, rearranged); an orbit
+given as an SGP4 element set (:mod:`hystjax.sgp4`) has its constants initialised in the plan and
+its positions from SGP4, its TEME frame taken as ECI:
 
 * orbit: Kepler's equation by the same fixed number of Newton iterations as
   :func:`hystjax.orbit.state_eci`; the rotation R3(-raan) R1(-i) R3(-argp) is split into the
@@ -34,7 +36,10 @@ The numbers are those of the orbit and field modules (the same formulas, rearran
 
 A plan made with ``sun`` also gives the Sun's position (:func:`hystjax.sun.sun_position_eci`)
 and the fraction of its disc in view past the Earth (:func:`hystjax.sun.shadow_fraction`), for
-the radiation pressure.
+the radiation pressure. A plan made with ``solar_flux_sfu`` also gives the air's density
+(:mod:`hystjax.atmosphere`, at the geodetic altitude) and the velocity relative to the air,
+which turns with the Earth, for the aerodynamic torque; the density nodes at that activity are
+computed once, in the plan.
 
 ``earth_rotation`` False holds the Earth-fixed frame at its orientation at the epoch (the
 sidereal angle stays at its epoch value), as tools that keep the planet frame inertial do; the
@@ -51,8 +56,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _pytree, geomag, vec3
+from . import _pytree, aerodynamics, atmosphere, geomag, vec3
 from . import orbit as orbit_mod
+from . import sgp4 as sgp4_mod
 from . import sun as sun_mod
 from .orbit import Orbit
 
@@ -70,7 +76,9 @@ class Environment(NamedTuple):
     """Orbit and field at one time: position (m) and velocity (m/s) in ECI, the geomagnetic
     flux density in ECI (T), and the ECI->ECEF rotation matrix; with a plan made with ``sun``,
     also the Sun's geocentric position in ECI (m, :func:`hystjax.sun.sun_position_eci`) and
-    the fraction of its disc in view (:func:`hystjax.sun.shadow_fraction`), else None."""
+    the fraction of its disc in view (:func:`hystjax.sun.shadow_fraction`), and with a plan
+    made with ``solar_flux_sfu``, the air's density (kg/m^3) and the velocity relative to the
+    air (m/s, ECI), else None."""
 
     r_eci: jax.Array
     v_eci: jax.Array
@@ -78,6 +86,8 @@ class Environment(NamedTuple):
     c_ei: jax.Array
     sun_eci: jax.Array | None = None
     sun_visible: jax.Array | None = None
+    density: jax.Array | None = None
+    v_air_eci: jax.Array | None = None
 
 
 @_pytree.dataclass
@@ -107,6 +117,11 @@ class EnvironmentPlan:
         degree: the IGRF expansion's degree for "igrf" (static).
         earth_rotation: whether the Earth turns (static; see the module docstring).
         sun: whether :func:`at` gives the Sun and the shadow too (static).
+        density_nodes: (altitudes (N,) m, ln density (N,) kg/m^3) of
+            :func:`hystjax.atmosphere.log_density_nodes` at the plan's activity, or None (no
+            atmosphere).
+        sgp4: the SGP4 constants (:func:`hystjax.sgp4.initialize`) of an orbit given as an
+            element set, whose positions then come from SGP4; None for a Keplerian orbit.
     """
 
     semi_major_axis: jax.Array
@@ -129,6 +144,8 @@ class EnvironmentPlan:
     degree: int = _pytree.static_field(default=MAX_DEGREE)
     earth_rotation: bool = _pytree.static_field(default=True)
     sun: bool = _pytree.static_field(default=False)
+    density_nodes: tuple | None = None
+    sgp4: sgp4_mod.Constants | None = None
 
 
 def _dipole_coefficients():
@@ -164,11 +181,14 @@ def check_field(field: str, degree: int | None = None, dipole_gauss_nT=None) -> 
 
 def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
          dipole_gauss_nT: tuple[float, float, float] | None = None,
-         earth_rotation: bool = True, sun: bool = False) -> EnvironmentPlan:
+         earth_rotation: bool = True, sun: bool = False,
+         solar_flux_sfu=None) -> EnvironmentPlan:
     """The time-independent part of the environment of ``orbit`` (see the module docstring).
 
     Args:
-        orbit: the orbital elements (SI, epoch in days since J2000.0).
+        orbit: the orbital elements (SI, epoch in days since J2000.0): a Keplerian
+            :class:`hystjax.orbit.Orbit`, or an SGP4 element set
+            (:class:`hystjax.sgp4.Elements`, from a TLE or OMM), flown by SGP4.
         field: "dipole" (IGRF's tilted centred dipole), "axial-dipole" (its g10 term alone) or
             "igrf" (IGRF-14).
         degree: the IGRF expansion's degree, 1 to 13 (default 13); "igrf" only.
@@ -176,8 +196,14 @@ def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
             constant in time, instead of IGRF's; "dipole" only.
         earth_rotation: False holds the Earth-fixed frame at its epoch orientation.
         sun: :func:`at` gives the Sun's position and the shadow fraction as well.
+        solar_flux_sfu: the solar activity F10.7, sfu (65 to 250; may be traced): :func:`at`
+            gives the air's density and the velocity relative to it as well (None: not).
     """
     check_field(field, degree, dipole_gauss_nT)
+    trajectory = None
+    if isinstance(orbit, sgp4_mod.Elements):
+        trajectory = sgp4_mod.initialize(orbit)
+        orbit = orbit.kepler()
     e = orbit.eccentricity
     rot = orbit_mod._rot1(-orbit.inclination) @ orbit_mod._rot3(-orbit.arg_perigee)
     year = orbit_mod.decimal_year(orbit.epoch)
@@ -215,6 +241,9 @@ def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
         degree=MAX_DEGREE if degree is None else degree,
         earth_rotation=bool(earth_rotation),
         sun=bool(sun),
+        density_nodes=(None if solar_flux_sfu is None
+                       else atmosphere.log_density_nodes(solar_flux_sfu)),
+        sgp4=trajectory,
     )
 
 
@@ -226,7 +255,10 @@ def _turn_z(angle, v):
 
 def state_eci(p: EnvironmentPlan, t):
     """Position (m) and velocity (m/s) in ECI at time t (s after the epoch), as
-    :func:`hystjax.orbit.state_eci`."""
+    :func:`hystjax.orbit.state_eci`, or from SGP4 (:func:`hystjax.sgp4.position_velocity`) for
+    a plan of an element set."""
+    if p.sgp4 is not None:
+        return sgp4_mod.position_velocity(p.sgp4, t)
     e, a, n = p.eccentricity, p.semi_major_axis, p.mean_motion
     mean = p.mean_anomaly + n * t
     ecc = mean + e * jnp.sin(mean)
@@ -272,7 +304,12 @@ def at(p: EnvironmentPlan, t) -> Environment:
         year = p.year + t / SECONDS_PER_YEAR
         b_ecef = geomag.igrf_field_ecef(r_ecef_km, year, max_degree=p.degree) * 1e-9
         b = _turn_z(angle, b_ecef)
-    if not p.sun:
-        return Environment(r, v, b, c_ei)
-    sun_eci = sun_mod.sun_position_eci(p.epoch + t / SECONDS_PER_DAY)
-    return Environment(r, v, b, c_ei, sun_eci, sun_mod.shadow_fraction(r, sun_eci))
+    sun_eci = visible = density = v_air = None
+    if p.sun:
+        sun_eci = sun_mod.sun_position_eci(p.epoch + t / SECONDS_PER_DAY)
+        visible = sun_mod.shadow_fraction(r, sun_eci)
+    if p.density_nodes is not None:
+        density = atmosphere.density(atmosphere.geodetic_altitude(r), p.density_nodes)
+        v_air = aerodynamics.air_relative_velocity(
+            r, v, GMST_RATE if p.earth_rotation else 0.0)
+    return Environment(r, v, b, c_ei, sun_eci, visible, density, v_air)

@@ -42,6 +42,12 @@ def j2000_days(when: _dt.datetime | str) -> float:
     return (when - _J2000).total_seconds() / 86400.0
 
 
+def days_to_datetime(days_j2000: float) -> _dt.datetime:
+    """The UTC datetime (naive) of an epoch in days since J2000.0; the inverse of
+    :func:`j2000_days` to a microsecond."""
+    return _J2000 + _dt.timedelta(days=float(days_j2000))
+
+
 def decimal_year(days_j2000):
     """Decimal year (as used by IGRF) of an epoch in days since J2000.0, Julian years."""
     return 2000.0 + (days_j2000 + 0.5) / DAYS_PER_JULIAN_YEAR

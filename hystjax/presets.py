@@ -159,7 +159,10 @@ QUETZAL1 = {
         "spacecraft.rods.pole_factor": "assumed equal to the GE report's 0.73 (which is for l/d = 545 rods)",
         "spacecraft.facets": "assumed: the CubeSat standard's 1U box, 10 x 10 x 11.35 cm, centred on "
         "the centre of mass; 10 % specular and 20 % diffuse reflection, a mix of solar cells and "
-        "anodised aluminium (used only with the solar-pressure torque, off by default)",
+        "anodised aluminium; full accommodation of the air with re-emission at 0.1 of the incident "
+        "speed (drag coefficient 2.2 at normal incidence); the centre of mass at the box's centre "
+        "makes both surface torques zero (the solar-pressure and aerodynamic torques, off by "
+        "default)",
         "spacecraft.curves": "datasheet-path table (fitting.datasheet) of a 95 x 1 mm HyMu-80 rod from "
         "recalled vendor values (Bs 7.4 kG, Br 3.5 kG, Hc 0.012 Oe), tip 0.6 Oe: SYNTHETIC, not a "
         "measurement of Quetzal-1's rods",
@@ -250,7 +253,9 @@ def build(preset: dict, *, rod_model: rodmodel.Model | None = None) -> Scenario:
                        field_degree=run.get("field_degree"),
                        dipole_gauss_nT=None if gauss is None else tuple(float(g) for g in gauss),
                        earth_rotation=bool(run.get("earth_rotation", True)),
-                       solar_pressure=bool(run.get("solar_pressure", False)))
+                       solar_pressure=bool(run.get("solar_pressure", False)),
+                       aerodynamic=bool(run.get("aerodynamic", False)),
+                       solar_flux_sfu=float(run.get("solar_flux_sfu", SimConfig.solar_flux_sfu)))
     deg = math.pi / 180.0
     initial = {
         "roll": ini["roll_deg"] * deg,

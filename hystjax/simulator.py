@@ -1,5 +1,8 @@
 """Attitude simulator: a rigid satellite in a Keplerian orbit under gravity-gradient and magnetic
-torques, damped by hysteresis rods, stepped by fixed-step RK4 inside ``lax.scan``.
+torques, damped by hysteresis rods, stepped by fixed-step RK4 inside ``lax.scan``; the
+solar-radiation-pressure (:mod:`hystjax.solar_pressure`) and aerodynamic
+(:mod:`hystjax.aerodynamics`) torques on the spacecraft's facets are switched on in
+:class:`SimConfig`.
 
 The GE program (section 4.1) integrated Euler's equations with the gravity-gradient torque (eq.
 4.1.11: inverse-square field), the magnetic torque of the rods and of a residual moment (eqs.
@@ -43,7 +46,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from . import _pytree, attitude, rodmodel, solar_pressure, sun, vec3
+from . import _pytree, aerodynamics, atmosphere, attitude, rodmodel, solar_pressure, sun, vec3
 from . import environment as env_mod
 from . import orbit as orbit_mod
 from .environment import Environment
@@ -69,7 +72,7 @@ class Spacecraft:
             GE :class:`~hystjax.curves.ReferenceCurves` table, or a
             :class:`~hystjax.rodmodel.RodModel` such as Flatley-Henretty); H in Oe, B in G.
         facets: the outer surface (:class:`hystjax.surface.Facets`, m and m^2, body axes) for
-            the solar-radiation-pressure torque, or None.
+            the solar-radiation-pressure and aerodynamic torques, or None.
     """
 
     inertia: jax.Array
@@ -115,6 +118,11 @@ class SimConfig:
         solar_pressure: include the solar-radiation-pressure torque on the spacecraft's facets
             (:mod:`hystjax.solar_pressure`, with the Earth's shadow); needs
             ``Spacecraft.facets``.
+        aerodynamic: include the aerodynamic torque of free-molecular flow on the facets
+            (:mod:`hystjax.aerodynamics`, the air turning with the Earth); needs
+            ``Spacecraft.facets``.
+        solar_flux_sfu: the solar activity F10.7 that sets the air's density
+            (:mod:`hystjax.atmosphere`), sfu, 65 to 250 (default 140, ECSS's moderate activity).
         rod_branching: the rod update takes the full path of eqs. (62)-(68) only in steps where
             a rod's field passes an end point of its curve or a push finds its stack full, and a
             short path from the curves it can follow otherwise (:func:`hystjax.hysteresis.
@@ -135,6 +143,8 @@ class SimConfig:
     gravity_gradient: bool = True
     magnetic: bool = True
     solar_pressure: bool = False
+    aerodynamic: bool = False
+    solar_flux_sfu: float = atmosphere.ACTIVITY_SFU["moderate"]
     rod_branching: bool = True
 
     def __post_init__(self):
@@ -147,6 +157,7 @@ class SimConfig:
             raise ValueError(f"earth_rotation must be True or False, got {self.earth_rotation!r}")
         if self.rod_update not in ("report", "stage"):
             raise ValueError(f"rod_update must be 'report' or 'stage', got {self.rod_update!r}")
+        atmosphere.check_activity(self.solar_flux_sfu)
 
 
 @_pytree.dataclass
@@ -189,7 +200,8 @@ def environment_plan(params: SimParams, config: SimConfig) -> env_mod.Environmen
     settings of ``config``."""
     return env_mod.plan(params.orbit, config.field, degree=config.field_degree,
                         dipole_gauss_nT=config.dipole_gauss_nT,
-                        earth_rotation=config.earth_rotation, sun=config.solar_pressure)
+                        earth_rotation=config.earth_rotation, sun=config.solar_pressure,
+                        solar_flux_sfu=config.solar_flux_sfu if config.aerodynamic else None)
 
 
 def prepare(params: SimParams, config: SimConfig) -> Prepared:
@@ -223,26 +235,29 @@ def _torques(params, config, env, q, omega, rod_b_g):
     tau_mag = vec3.cross(moment, b_body)
     tau_gg = tau_gg if config.gravity_gradient else zero
     tau_mag = tau_mag if config.magnetic else zero
-    tau_srp = zero
+    tau_srp = tau_aero = zero
+    if (config.solar_pressure or config.aerodynamic) and sc.facets is None:
+        raise ValueError(f"{'solar_pressure' if config.solar_pressure else 'aerodynamic'} needs "
+                         "the spacecraft's facets (Spacecraft.facets, hystjax.surface)")
     if config.solar_pressure:
-        if sc.facets is None:
-            raise ValueError("solar_pressure needs the spacecraft's facets (Spacecraft.facets, "
-                             "hystjax.surface)")
         to_sun = env.sun_eci - env.r_eci
         distance = jnp.sqrt(vec3.dot(to_sun, to_sun))
         _, tau_srp = solar_pressure.force_and_torque(
             sc.facets, vec3.matvec(c_bi, to_sun / distance),
             solar_pressure.pressure(distance, env.sun_visible))
-    return tau_gg, tau_mag, tau_srp, b_body, c_bi
+    if config.aerodynamic:
+        _, tau_aero = aerodynamics.force_and_torque(sc.facets, vec3.matvec(c_bi, env.v_air_eci),
+                                                    env.density)
+    return tau_gg, tau_mag, tau_srp + tau_aero, tau_aero, b_body, c_bi
 
 
 def _derivatives(params, config, env, q, omega, rod_b_g, inverse_inertia=None):
     inertia = params.spacecraft.inertia
     if inverse_inertia is None:
         inverse_inertia = jnp.linalg.inv(inertia)
-    tau_gg, tau_mag, tau_srp, _, c_bi = _torques(params, config, env, q, omega, rod_b_g)
+    tau_gg, tau_mag, tau_surface, _, _, c_bi = _torques(params, config, env, q, omega, rod_b_g)
     gyro = vec3.cross(omega, vec3.matvec(inertia, omega))
-    omega_dot = vec3.matvec(inverse_inertia, tau_gg + tau_mag + tau_srp - gyro)
+    omega_dot = vec3.matvec(inverse_inertia, tau_gg + tau_mag + tau_surface - gyro)
     q_dot = attitude.quat_derivative(q, omega)
     h = vec3.cross(env.r_eci, env.v_eci)
     omega_orbit_b = vec3.matvec(c_bi, h / vec3.dot(env.r_eci, env.r_eci))  # orbit.orbital_rate
@@ -430,8 +445,8 @@ def initial_state(
 def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
     """The outputs at one state (see :data:`OUTPUT_UNITS` for names and units)."""
     env = environment(params, config, state.t)
-    tau_gg, tau_mag, tau_srp, b_body, c_bi = _torques(params, config, env, state.q, state.omega,
-                                                      state.rods.b)
+    tau_gg, tau_mag, tau_surface, tau_aero, b_body, c_bi = _torques(
+        params, config, env, state.q, state.omega, state.rods.b)
     c_oi = orbit_mod.orbital_frame(env.r_eci, env.v_eci)
     c_bo = c_bi @ c_oi.T
     th1, th2, th3 = attitude.classical_euler_angles(c_bo)
@@ -457,7 +472,8 @@ def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
         "rod_depth": state.rods.depth,
         "torque_gg": tau_gg,
         "torque_mag": tau_mag,
-        "torque_srp": tau_srp,
+        "torque_srp": tau_surface - tau_aero,
+        "torque_aero": tau_aero,
         "field_body": b_body * 1e9,
         "field_orbital": c_oi @ env.b_eci * 1e9,
         "latitude": deg(lat),
@@ -473,6 +489,8 @@ def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
         "velocity_eci": env.v_eci,
         "sun_body": c_bi @ (to_sun / jnp.linalg.norm(to_sun)),
         "shadow_fraction": sun.shadow_fraction(env.r_eci, sun_eci),
+        "density": atmosphere.density(atmosphere.geodetic_altitude(env.r_eci),
+                                      atmosphere.log_density_nodes(config.solar_flux_sfu)),
     }
 
 
@@ -504,6 +522,7 @@ OUTPUT_UNITS = {
     "torque_gg": ("N m", "gravity-gradient torque, body axes"),
     "torque_mag": ("N m", "magnetic torque (rods and residual moment), body axes"),
     "torque_srp": ("N m", "solar-radiation-pressure torque, body axes (zero unless switched on)"),
+    "torque_aero": ("N m", "aerodynamic torque, body axes (zero unless switched on)"),
     "field_body": ("nT", "geomagnetic field, body axes"),
     "field_orbital": ("nT", "geomagnetic field, orbital axes (x: R zenith, y: P along-track, z: Q normal)"),
     "latitude": ("deg", "geodetic latitude"),
@@ -520,6 +539,7 @@ OUTPUT_UNITS = {
     "velocity_eci": ("m/s", "velocity in ECI"),
     "sun_body": ("1", "unit vector from the satellite to the Sun, body axes (hystjax.sun)"),
     "shadow_fraction": ("1", "fraction of the Sun's disc not hidden by the Earth (1: sunlit, 0: umbra)"),
+    "density": ("kg/m^3", "the air's mass density at the configured solar activity (hystjax.atmosphere)"),
 }
 
 

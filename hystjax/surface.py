@@ -1,9 +1,11 @@
 """The spacecraft's outer surface as flat facets, for the surface forces (solar radiation
-pressure, :mod:`hystjax.solar_pressure`).
+pressure, :mod:`hystjax.solar_pressure`; the aerodynamic force, :mod:`hystjax.aerodynamics`).
 
-A facet is a flat plate with an area, an outward unit normal, a centre of pressure and optical
-coefficients: the fractions of the incident light reflected specularly and diffusely (the rest
-is absorbed). :func:`box` makes the six faces of a rectangular body, and :func:`concat` joins
+A facet is a flat plate with an area, an outward unit normal, a centre of pressure, optical
+coefficients (the fractions of the incident light reflected specularly and diffusely; the rest
+is absorbed) and gas-surface coefficients (the tangential and normal momentum accommodation of
+the air molecules, and the speed of the diffusely re-emitted molecules as a fraction of the
+incident speed). :func:`box` makes the six faces of a rectangular body, and :func:`concat` joins
 sets of facets (a box and its panels or booms). Shadowing of one facet by another is not
 modelled: exact for a convex body such as a box, an approximation for panels that can shade it.
 
@@ -30,6 +32,12 @@ class Facets:
         specular: (F,) fraction of the incident light reflected specularly, 0-1.
         diffuse: (F,) fraction reflected diffusely (Lambertian), 0-1; specular + diffuse <= 1,
             the rest absorbed.
+        accommodation_tangential: (F,) tangential momentum accommodation sigma_t of the air
+            molecules, 0-1 (1: all tangential momentum given to the facet).
+        accommodation_normal: (F,) normal momentum accommodation sigma_n, 0-1 (0: specular
+            reflection of the molecules; 1: diffuse re-emission at the speed below).
+        reemission_speed_ratio: (F,) speed of the re-emitted molecules over the incident speed,
+            dimensionless (about 0.05 to 0.1 for a wall near room temperature in low orbit).
     """
 
     area: jax.Array
@@ -37,26 +45,45 @@ class Facets:
     centre: jax.Array
     specular: jax.Array
     diffuse: jax.Array
+    accommodation_tangential: jax.Array
+    accommodation_normal: jax.Array
+    reemission_speed_ratio: jax.Array
 
     @property
     def count(self) -> int:
         return self.area.shape[-1]
 
 
-def facets(area, normal, centre, specular, diffuse) -> Facets:
-    """Facets from array-likes, checked: positive areas, unit normals (normalised here), and
-    optical fractions in [0, 1] with specular + diffuse <= 1. Raises ValueError naming the
-    field and the facet."""
+#: Gas-surface defaults (assumed): full accommodation, molecules re-emitted at a tenth of the
+#: incident speed. At normal incidence they give the drag coefficient 2 (1 + 0.1) = 2.2 that is
+#: customary for small satellites in low orbit.
+ACCOMMODATION = 1.0
+REEMISSION_SPEED_RATIO = 0.1
+
+
+def facets(area, normal, centre, specular, diffuse, accommodation_tangential=ACCOMMODATION,
+           accommodation_normal=ACCOMMODATION,
+           reemission_speed_ratio=REEMISSION_SPEED_RATIO) -> Facets:
+    """Facets from array-likes (areas m^2, centres m, the rest dimensionless; see
+    :class:`Facets`), checked: positive areas, unit normals (normalised here), optical
+    fractions and accommodation coefficients in [0, 1] with specular + diffuse <= 1, and a
+    re-emission speed ratio in [0, 1]. Raises ValueError naming the field and the facet."""
     area = np.atleast_1d(np.asarray(area, np.float64))
     n = area.shape[0]
     normal = np.asarray(normal, np.float64).reshape(n, 3)
     centre = np.asarray(centre, np.float64).reshape(n, 3)
     specular = np.broadcast_to(np.asarray(specular, np.float64), (n,))
     diffuse = np.broadcast_to(np.asarray(diffuse, np.float64), (n,))
+    gas = [np.broadcast_to(np.asarray(x, np.float64), (n,)) for x in
+           (accommodation_tangential, accommodation_normal, reemission_speed_ratio)]
+    in_unit = lambda x: (x >= 0) & (x <= 1)  # noqa: E731
     for name, values, ok in (("area", area, area > 0),
                              ("specular", specular, (specular >= 0) & (specular <= 1)),
                              ("diffuse", diffuse, (diffuse >= 0) & (diffuse <= 1)),
-                             ("specular + diffuse", specular + diffuse, specular + diffuse <= 1 + 1e-12)):
+                             ("specular + diffuse", specular + diffuse, specular + diffuse <= 1 + 1e-12),
+                             ("accommodation_tangential", gas[0], in_unit(gas[0])),
+                             ("accommodation_normal", gas[1], in_unit(gas[1])),
+                             ("reemission_speed_ratio", gas[2], in_unit(gas[2]))):
         bad = np.flatnonzero(~(ok & np.isfinite(values)))
         if bad.size:
             raise ValueError(f"facets: {name} of facet {bad[0]} is {float(values[bad[0]]):g}; "
@@ -69,13 +96,18 @@ def facets(area, normal, centre, specular, diffuse) -> Facets:
     if not np.all(np.isfinite(centre)):
         raise ValueError("facets: every centre must be finite (m)")
     f = lambda x: jnp.asarray(x, jnp.float64)
-    return Facets(f(area), f(normal / length[:, None]), f(centre), f(specular), f(diffuse))
+    return Facets(f(area), f(normal / length[:, None]), f(centre), f(specular), f(diffuse),
+                  *(f(x) for x in gas))
 
 
-def box(size_m, *, specular=0.1, diffuse=0.2, offset_m=(0.0, 0.0, 0.0)) -> Facets:
+def box(size_m, *, specular=0.1, diffuse=0.2, offset_m=(0.0, 0.0, 0.0),
+        accommodation_tangential=ACCOMMODATION, accommodation_normal=ACCOMMODATION,
+        reemission_speed_ratio=REEMISSION_SPEED_RATIO) -> Facets:
     """The six faces of a rectangular box of edges ``size_m`` = (x, y, z), m, aligned with the
     body axes, its centre at ``offset_m`` (m) from the centre of mass; optical fractions shared
-    by all faces (defaults: a CubeSat's mix of solar cells and anodised aluminium, assumed)."""
+    by all faces (defaults: a CubeSat's mix of solar cells and anodised aluminium, assumed) and
+    gas-surface coefficients shared too (defaults: :data:`ACCOMMODATION`,
+    :data:`REEMISSION_SPEED_RATIO`)."""
     size = np.asarray(size_m, np.float64)
     if size.shape != (3,) or not np.all(size > 0):
         raise ValueError(f"box: size_m must be three positive lengths (m), got {size_m!r}")
@@ -89,7 +121,8 @@ def box(size_m, *, specular=0.1, diffuse=0.2, offset_m=(0.0, 0.0, 0.0)) -> Facet
             normals.append(n)
             centres.append(offset + n * size[axis] / 2)
             areas.append(others[0] * others[1])
-    return facets(areas, normals, centres, specular, diffuse)
+    return facets(areas, normals, centres, specular, diffuse, accommodation_tangential,
+                  accommodation_normal, reemission_speed_ratio)
 
 
 def concat(*parts: Facets) -> Facets:

@@ -107,3 +107,42 @@ def test_the_outputs_carry_the_sun_and_the_shadow(nwl):
     dark, lit = nu == 0, nu == 1
     assert np.all(behind[dark] & (closest[dark] < sun.EARTH_RADIUS_M))
     assert np.all(~behind[lit] | (closest[lit] > sun.EARTH_RADIUS_M))
+
+
+def test_a_circular_orbits_eclipse_begins_and_ends_at_the_cone_and_cylinder_times():
+    """A 600 km polar orbit whose plane holds the Sun (RAAN = the Sun's right ascension at the
+    epoch; no J2 node drift at 90 deg): the satellite starts under the Sun and passes behind the
+    Earth half an orbit later. The umbra lasts 2 (b - a) / n and the whole shadow, penumbra
+    included, 2 (b + a) / n, with b = asin(R_E / r) and a the Sun's apparent radius (cones from
+    the Earth's limb); the shadow is half deep where the satellite crosses the cylinder of the
+    Earth's radius along the Sun line."""
+    from hystjax import environment, orbit
+
+    epoch = "2021-03-20T09:37:00"  # the March equinox: the Sun on the equator
+    o = orbit.Orbit.from_altitudes(600.0, 600.0, 90.0, epoch=epoch, raan_deg=float(np.degrees(
+        np.arctan2(*np.asarray(sun.sun_position_eci(orbit.j2000_days(epoch)))[[1, 0]]))))
+    period = float(o.period)
+    t = np.arange(0.0, period, 0.25)
+    env = environment.at(environment.plan(o, "dipole", sun=True), jnp.asarray(t))
+    nu = np.asarray(env.sun_visible)
+    r = np.asarray(env.r_eci)
+    radius = float(np.linalg.norm(r[0]))
+    b = np.arcsin(sun.EARTH_RADIUS_M / radius)
+    a = np.arcsin(sun.SUN_RADIUS_M / np.linalg.norm(np.asarray(env.sun_eci[0])))
+    n = 2 * np.pi / period
+
+    def duration(mask):
+        k = np.flatnonzero(mask)
+        assert k.size and np.all(np.diff(k) == 1)  # one stretch
+        return (k[-1] - k[0] + 1) * 0.25
+
+    assert duration(nu == 0.0) == pytest.approx(2 * (b - a) / n, abs=0.6)  # 0.25 s samples
+    assert duration(nu < 1.0) == pytest.approx(2 * (b + a) / n, abs=0.6)
+    assert 2 * (b + a) / n - 2 * (b - a) / n > 15.0  # the penumbra's two crossings, each ~9 s
+    # the cylinder: distance from the Sun line below R_E on the night side
+    s_hat = np.asarray(env.sun_eci) / np.linalg.norm(np.asarray(env.sun_eci), axis=1, keepdims=True)
+    along = np.sum(r * s_hat, axis=1)
+    across = np.linalg.norm(r - along[:, None] * s_hat, axis=1)
+    inside = np.flatnonzero((along < 0) & (across < sun.EARTH_RADIUS_M))
+    for k in (inside[0], inside[-1]):
+        assert 0.45 < nu[k] < 0.55

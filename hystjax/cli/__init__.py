@@ -4,7 +4,8 @@
 
     hystjax simulate [--preset NAME] [--orbits N] [--dt S] [--field dipole|axial-dipole|igrf]
                      [--field-degree N] [--dipole-gauss G10,G11,H11] [--no-earth-rotation]
-                     [--solar-pressure] [--rod-update report|stage] [--curves FILE] [--out DIR]
+                     [--solar-pressure] [--aero] [--solar-flux F107] [--rod-update report|stage]
+                     [--tle FILE | --omm FILE] [--curves FILE] [--out DIR]
     hystjax trace CURVES.json FIELD.csv [-o OUT.csv] [--initial-direction up|down]
                   [--capacity N] [--plot PLOT.png]
     hystjax fit INPUT... --out CURVES.json [--format long|wpd|rig] [--h-unit U] [--b-unit U]
