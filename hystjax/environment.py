@@ -32,7 +32,8 @@ its positions from SGP4, its TEME frame taken as ECI:
 * a user's dipole (``dipole_gauss_nT`` = (g10, g11, h11), nT, as Basilisk's centred dipole
   takes it): that moment, constant in time;
 * "igrf": :func:`hystjax.geomag.igrf_field_ecef` to degree ``degree`` (1 to 13) at the
-  Earth-fixed position, turned to ECI.
+  Earth-fixed position, turned to ECI; with ``field_file``, of the user's Gauss coefficients
+  (:mod:`hystjax.shc`) instead of the packaged IGRF-14.
 
 A plan made with ``sun`` also gives the Sun's position (:func:`hystjax.sun.sun_position_eci`)
 and the fraction of its disc in view past the Earth (:func:`hystjax.sun.shadow_fraction`), for
@@ -56,7 +57,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _pytree, aerodynamics, atmosphere, geomag, vec3
+from . import _pytree, aerodynamics, atmosphere, geomag, shc, vec3
 from . import orbit as orbit_mod
 from . import sgp4 as sgp4_mod
 from . import sun as sun_mod
@@ -122,6 +123,8 @@ class EnvironmentPlan:
             atmosphere).
         sgp4: the SGP4 constants (:func:`hystjax.sgp4.initialize`) of an orbit given as an
             element set, whose positions then come from SGP4; None for a Keplerian orbit.
+        coefficients: a user's Gauss coefficients (:func:`hystjax.shc.read_gauss_file`, nT)
+            for "igrf", or None (the packaged IGRF-14).
     """
 
     semi_major_axis: jax.Array
@@ -146,6 +149,7 @@ class EnvironmentPlan:
     sun: bool = _pytree.static_field(default=False)
     density_nodes: tuple | None = None
     sgp4: sgp4_mod.Constants | None = None
+    coefficients: geomag.IGRFCoefficients | None = None
 
 
 def _dipole_coefficients():
@@ -159,8 +163,10 @@ def _dipole_coefficients():
     return c.epochs, values, rates
 
 
-def check_field(field: str, degree: int | None = None, dipole_gauss_nT=None) -> None:
-    """Raise ValueError, naming the setting, for a field model this module does not have."""
+def check_field(field: str, degree: int | None = None, dipole_gauss_nT=None,
+                field_file: str | None = None) -> None:
+    """Raise ValueError, naming the setting, for a field model this module does not have (a
+    ``field_file`` is read here, so a bad file is named before a run)."""
     if field not in FIELDS:
         raise ValueError(f"field must be one of {', '.join(FIELDS)}, got {field!r}")
     if degree is not None:
@@ -177,12 +183,21 @@ def check_field(field: str, degree: int | None = None, dipole_gauss_nT=None) -> 
         if not ok or not any(dipole_gauss_nT):
             raise ValueError("dipole_gauss_nT must be a tuple of three finite numbers (g10, g11, "
                              f"h11) in nT, not all zero, got {dipole_gauss_nT!r}")
+    if field_file is not None:
+        if field != "igrf":
+            raise ValueError(f"field_file applies to the 'igrf' field only, not {field!r}")
+        n = shc.read_gauss_file(field_file).degree
+        if degree is not None and degree > n:
+            raise ValueError(f"field_degree {degree}: {field_file} goes to degree {n}")
+        if degree is None and n > MAX_DEGREE:
+            raise ValueError(f"field_file {field_file} goes to degree {n}; hystjax evaluates to "
+                             f"degree {MAX_DEGREE}: give field_degree {MAX_DEGREE} or less")
 
 
 def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
          dipole_gauss_nT: tuple[float, float, float] | None = None,
          earth_rotation: bool = True, sun: bool = False,
-         solar_flux_sfu=None) -> EnvironmentPlan:
+         solar_flux_sfu=None, field_file: str | None = None) -> EnvironmentPlan:
     """The time-independent part of the environment of ``orbit`` (see the module docstring).
 
     Args:
@@ -198,8 +213,12 @@ def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
         sun: :func:`at` gives the Sun's position and the shadow fraction as well.
         solar_flux_sfu: the solar activity F10.7, sfu (65 to 250; may be traced): :func:`at`
             gives the air's density and the velocity relative to it as well (None: not).
+        field_file: a Gauss-coefficient file (:mod:`hystjax.shc`: IAGA SHC or hystjax-igrf/1)
+            flown instead of the packaged IGRF-14, to its own degree unless ``degree`` says
+            less; "igrf" only.
     """
-    check_field(field, degree, dipole_gauss_nT)
+    check_field(field, degree, dipole_gauss_nT, field_file)
+    coefficients = None if field_file is None else shc.read_gauss_file(field_file)
     trajectory = None
     if isinstance(orbit, sgp4_mod.Elements):
         trajectory = sgp4_mod.initialize(orbit)
@@ -238,12 +257,14 @@ def plan(orbit: Orbit, field: str = "dipole", *, degree: int | None = None,
         knot_times=jnp.where(later[:, 0], (epochs - year) * SECONDS_PER_YEAR, jnp.inf),
         knot_rate_changes=jnp.where(later, changes * scale / SECONDS_PER_YEAR, 0.0),
         field=field,
-        degree=MAX_DEGREE if degree is None else degree,
+        degree=(degree if degree is not None
+                else MAX_DEGREE if coefficients is None else coefficients.degree),
         earth_rotation=bool(earth_rotation),
         sun=bool(sun),
         density_nodes=(None if solar_flux_sfu is None
                        else atmosphere.log_density_nodes(solar_flux_sfu)),
         sgp4=trajectory,
+        coefficients=coefficients,
     )
 
 
@@ -302,7 +323,8 @@ def at(p: EnvironmentPlan, t) -> Environment:
     else:
         r_ecef_km = vec3.matvec(c_ei, r) * 1e-3
         year = p.year + t / SECONDS_PER_YEAR
-        b_ecef = geomag.igrf_field_ecef(r_ecef_km, year, max_degree=p.degree) * 1e-9
+        b_ecef = geomag.igrf_field_ecef(r_ecef_km, year, max_degree=p.degree,
+                                        coeffs=p.coefficients) * 1e-9
         b = _turn_z(angle, b_ecef)
     sun_eci = visible = density = v_air = None
     if p.sun:

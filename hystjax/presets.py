@@ -251,6 +251,7 @@ def build(preset: dict, *, rod_model: rodmodel.Model | None = None) -> Scenario:
     config = SimConfig(dt=float(run["dt_s"]), steps_per_save=int(run["steps_per_save"]),
                        field=run["field"], rod_update=run["rod_update"],
                        field_degree=run.get("field_degree"),
+                       field_file=run.get("field_file"),
                        dipole_gauss_nT=None if gauss is None else tuple(float(g) for g in gauss),
                        earth_rotation=bool(run.get("earth_rotation", True)),
                        solar_pressure=bool(run.get("solar_pressure", False)),

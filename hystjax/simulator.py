@@ -107,6 +107,8 @@ class SimConfig:
             degree 13 unless ``field_degree`` says otherwise), each with its secular variation
             (:mod:`hystjax.environment`).
         field_degree: the IGRF expansion's degree, 1 to 13 (None: 13); "igrf" only.
+        field_file: a Gauss-coefficient file (IAGA SHC or hystjax-igrf/1 JSON,
+            :mod:`hystjax.shc`) flown instead of the packaged IGRF-14; "igrf" only.
         dipole_gauss_nT: (g10, g11, h11), nT: fly a centred dipole of these Gauss
             coefficients, constant in time, instead of IGRF's (None: IGRF's); "dipole" only.
         earth_rotation: False holds the Earth-fixed frame at its orientation at the epoch (for
@@ -136,6 +138,7 @@ class SimConfig:
     steps_per_save: int = 6
     field: str = "dipole"
     field_degree: int | None = None
+    field_file: str | None = None
     dipole_gauss_nT: tuple[float, float, float] | None = None
     earth_rotation: bool = True
     rod_update: str = "stage"
@@ -152,7 +155,7 @@ class SimConfig:
             raise ValueError(f"dt must be a positive number of seconds, got {self.dt!r}")
         if not (isinstance(self.steps_per_save, int) and self.steps_per_save >= 1):
             raise ValueError(f"steps_per_save must be a positive integer, got {self.steps_per_save!r}")
-        env_mod.check_field(self.field, self.field_degree, self.dipole_gauss_nT)
+        env_mod.check_field(self.field, self.field_degree, self.dipole_gauss_nT, self.field_file)
         if not isinstance(self.earth_rotation, bool):
             raise ValueError(f"earth_rotation must be True or False, got {self.earth_rotation!r}")
         if self.rod_update not in ("report", "stage"):
@@ -199,7 +202,7 @@ def environment_plan(params: SimParams, config: SimConfig) -> env_mod.Environmen
     """The environment plan (:func:`hystjax.environment.plan`) of the orbit and the field
     settings of ``config``."""
     return env_mod.plan(params.orbit, config.field, degree=config.field_degree,
-                        dipole_gauss_nT=config.dipole_gauss_nT,
+                        dipole_gauss_nT=config.dipole_gauss_nT, field_file=config.field_file,
                         earth_rotation=config.earth_rotation, sun=config.solar_pressure,
                         solar_flux_sfu=config.solar_flux_sfu if config.aerodynamic else None)
 

@@ -3,8 +3,9 @@
 ``run(args)``, on top of the ``hystjax`` and ``fitting`` libraries.
 
     hystjax simulate [--preset NAME] [--orbits N] [--dt S] [--field dipole|axial-dipole|igrf]
-                     [--field-degree N] [--dipole-gauss G10,G11,H11] [--no-earth-rotation]
-                     [--solar-pressure] [--aero] [--solar-flux F107] [--rod-update report|stage]
+                     [--field-degree N] [--gauss-file FILE] [--dipole-gauss G10,G11,H11]
+                     [--no-earth-rotation] [--solar-pressure] [--aero] [--solar-flux F107]
+                     [--rod-update report|stage]
                      [--tle FILE | --omm FILE] [--curves FILE] [--out DIR]
     hystjax trace CURVES.json FIELD.csv [-o OUT.csv] [--initial-direction up|down]
                   [--capacity N] [--plot PLOT.png]
