@@ -37,9 +37,12 @@ def _bench(fn, *args):
     compiled = fn.lower(*args).compile()
     compile_s = time.perf_counter() - t0
     jax.block_until_ready(compiled(*args))
-    t0 = time.perf_counter()
-    jax.block_until_ready(compiled(*args))
-    return compile_s, time.perf_counter() - t0
+    runs = []
+    for _ in range(3):  # the best of three: the machine's other work only slows a run
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(*args))
+        runs.append(time.perf_counter() - t0)
+    return compile_s, min(runs)
 
 
 def _surface_torques(args) -> None:

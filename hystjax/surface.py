@@ -5,8 +5,9 @@ A facet is a flat plate with an area, an outward unit normal, a centre of pressu
 coefficients (the fractions of the incident light reflected specularly and diffusely; the rest
 is absorbed) and gas-surface coefficients (the tangential and normal momentum accommodation of
 the air molecules, and the speed of the diffusely re-emitted molecules as a fraction of the
-incident speed). :func:`box` makes the six faces of a rectangular body, and :func:`concat` joins
-sets of facets (a box and its panels or booms). Shadowing of one facet by another is not
+incident speed). :func:`box` makes the six faces of a rectangular body, :func:`panel` a flat two-sided panel,
+:func:`boom` a cylindrical boom as a prism, and :func:`concat` joins sets of facets (a box and
+its panels and booms). Shadowing of one facet by another is not
 modelled: exact for a convex body such as a box, an approximation for panels that can shade it.
 
 Units: m, m^2; body axes.
@@ -123,6 +124,48 @@ def box(size_m, *, specular=0.1, diffuse=0.2, offset_m=(0.0, 0.0, 0.0),
             areas.append(others[0] * others[1])
     return facets(areas, normals, centres, specular, diffuse, accommodation_tangential,
                   accommodation_normal, reemission_speed_ratio)
+
+
+def panel(size_m, normal, *, centre_m=(0.0, 0.0, 0.0), specular=0.1, diffuse=0.2,
+          back_specular=None, back_diffuse=None, **gas) -> Facets:
+    """A flat panel (a solar array, a deployed antenna plate) of ``size_m`` = (width, height),
+    m, its front facing ``normal`` (body axes) and its centre at ``centre_m`` (m from the
+    centre of mass): two facets, front and back, each of the whole area; the back's optical
+    fractions default to the front's. ``gas``: the gas-surface keywords of :func:`facets`."""
+    w, h = (float(x) for x in np.broadcast_to(np.asarray(size_m, np.float64), (2,)))
+    if not (w > 0 and h > 0):
+        raise ValueError(f"panel: size_m must be two positive lengths (m), got {size_m!r}")
+    n = np.asarray(normal, np.float64)
+    back_specular = specular if back_specular is None else back_specular
+    back_diffuse = diffuse if back_diffuse is None else back_diffuse
+    return facets([w * h, w * h], [n, -n], [centre_m, centre_m], [specular, back_specular],
+                  [diffuse, back_diffuse], **gas)
+
+
+def boom(length_m, diameter_m, axis, *, start_m=(0.0, 0.0, 0.0), sides=8, specular=0.1,
+         diffuse=0.2, **gas) -> Facets:
+    """A cylindrical boom of ``length_m`` and ``diameter_m`` (m) from ``start_m`` (m from the
+    centre of mass) along ``axis`` (body axes), as the ``sides`` long faces of a regular prism
+    of the same perimeter, each face's centre of pressure at its middle (the ends are left
+    out: a boom's ends are small). Seen across its axis the prism's projected area is the
+    cylinder's L d on average over the roll angle (Cauchy: a convex polygon's mean width is
+    its perimeter over pi), and from 5.2 % below to 2.6 % above it for 8 sides. ``gas``: the
+    keywords of :func:`facets`."""
+    if not (length_m > 0 and diameter_m > 0 and isinstance(sides, int) and sides >= 3):
+        raise ValueError(f"boom: length_m and diameter_m must be positive (m) and sides an "
+                         f"integer >= 3, got {length_m!r}, {diameter_m!r}, {sides!r}")
+    a = np.asarray(axis, np.float64)
+    a = a / np.linalg.norm(a)
+    u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(a, u)
+    phi = 2 * np.pi * np.arange(sides) / sides
+    normals = np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v
+    width = np.pi * diameter_m / sides  # the perimeter shared among the faces
+    inradius = width / (2.0 * np.tan(np.pi / sides))
+    middle = np.asarray(start_m, np.float64) + 0.5 * length_m * a
+    return facets(np.full(sides, width * length_m), normals, middle + inradius * normals,
+                  specular, diffuse, **gas)
 
 
 def concat(*parts: Facets) -> Facets:

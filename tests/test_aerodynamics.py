@@ -267,3 +267,30 @@ def test_simulate_flies_quetzal1_with_the_aerodynamic_torque(tmp_path, capsys):
         rc = main(["simulate", *argv, "--out", str(tmp_path / "n")])
         err = capsys.readouterr().err
         assert rc == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_a_boom_and_a_panel_present_the_areas_of_a_cylinder_and_a_plate():
+    """Full accommodation without re-emission: the force is rho v^2 times the area the flow
+    sees. A boom of length L and diameter d across the flow shows L d on average over its roll
+    (to -5.2 % and +2.6 % for the 8-sided prism); a panel shows its area times cos(theta) from
+    either side."""
+    gas = dict(accommodation_tangential=1.0, accommodation_normal=1.0, reemission_speed_ratio=0.0)
+    length, diameter = 2.0, 0.05
+    boom = surface.boom(length, diameter, (1.0, 0.0, 0.0), start_m=(0.05, 0.0, 0.0), **gas)
+    areas, torques = [], []
+    for roll in np.linspace(0.0, np.pi, 91):
+        u = np.array([0.0, np.cos(roll), np.sin(roll)])
+        force, torque = aerodynamics.force_and_torque(boom, V * u, RHO)
+        areas.append(-float(force @ u) / (RHO * V**2))
+        torques.append(torque)
+    areas = np.asarray(areas) / (length * diameter)
+    assert np.mean(areas) == pytest.approx(1.0, abs=0.003)
+    assert areas.min() == pytest.approx(0.948, abs=0.002) and areas.max() == pytest.approx(1.026, abs=0.002)
+    # the lever arm: the force acts at the boom's middle, 1.05 m out along x
+    force, torque = aerodynamics.force_and_torque(boom, V * np.array([0.0, 1.0, 0.0]), RHO)
+    np.testing.assert_allclose(torque, np.cross([1.05, 0.0, 0.0], force), rtol=1e-9, atol=1e-22)
+    plate = surface.panel((0.3, 0.2), (0.0, 0.0, 1.0), centre_m=(0.0, 0.2, 0.0), **gas)
+    for theta in (0.3, 2.5):  # from the front, then from the back
+        u = np.array([np.sin(theta), 0.0, np.cos(theta)])
+        force, _ = aerodynamics.force_and_torque(plate, V * u, RHO)
+        np.testing.assert_allclose(force, -RHO * V**2 * 0.06 * abs(np.cos(theta)) * u, rtol=1e-12)
