@@ -207,7 +207,10 @@ def run(args) -> int:
                     for name, (unit, desc) in run.OUTPUT_UNITS.items()},
     }
     run.write_summary(out / "summary.json", summary)
-    title = (f"{preset['name']}: {field_label(config)}{torque_label(config)}, dt {config.dt:g} s, "
+    orbit_label = ("" if elements is None
+                   else f" in the orbit of {preset['orbit']['object_name'] or 'the element set'} (SGP4)")
+    title = (f"{preset['name']}{orbit_label}: {field_label(config)}{torque_label(config)}, "
+             f"dt {config.dt:g} s, "
              f"{config.rod_update} rod update")
     plot_rods(obs, params.spacecraft.rod_model, out / "rods_bh.png", title=title)
     if metric == "off_vertical":
