@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from . import design, rodmodel, surface
+from . import design, rodmodel, sgp4, surface
 from .curves import CurvesFile, ReferenceCurves, read_curves_file
 from .orbit import Orbit
 from .simulator import SimConfig, SimParams, SimState, Spacecraft, initial_state
@@ -222,13 +222,18 @@ def build(preset: dict, *, rod_model: rodmodel.Model | None = None) -> Scenario:
     """Turn a preset into a :class:`Scenario`: ``params``, ``config``, ``initial``, ``run``.
 
     ``rod_model`` (a GE table or any :mod:`hystjax.rodmodel` model) replaces the preset's table.
+    An ``"orbit"`` holding ``"sgp4"`` (the plain numbers of :func:`hystjax.sgp4.to_dict`) is an
+    element set flown by SGP4 instead of the Keplerian orbit of the other keys.
     """
     o, s, ini, run = preset["orbit"], preset["spacecraft"], preset["initial"], preset["run"]
-    orbit = Orbit.from_altitudes(
-        o["apogee_km"], o["perigee_km"], o["inclination_deg"], raan_deg=o["raan_deg"],
-        arg_perigee_deg=o["arg_perigee_deg"], true_anomaly_deg=o["true_anomaly_deg"],
-        epoch=o["epoch_utc"],
-    )
+    if "sgp4" in o:  # an element set flown by SGP4 (hystjax.sgp4.to_dict)
+        orbit = sgp4.from_dict(o["sgp4"])
+    else:
+        orbit = Orbit.from_altitudes(
+            o["apogee_km"], o["perigee_km"], o["inclination_deg"], raan_deg=o["raan_deg"],
+            arg_perigee_deg=o["arg_perigee_deg"], true_anomaly_deg=o["true_anomaly_deg"],
+            epoch=o["epoch_utc"],
+        )
     rods = s["rods"]
     axes = jnp.asarray([r["axis_body"] for r in rods], dtype=float).reshape(-1, 3)
     axes = axes / jnp.linalg.norm(axes, axis=1, keepdims=True)

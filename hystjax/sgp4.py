@@ -311,6 +311,41 @@ def position_velocity(c: Constants, t_s):
     return r, jnp.where(valid[..., None], v, jnp.nan)
 
 
+#: The plain-data form of :class:`Elements` (:func:`to_dict`, :func:`from_dict`): key -> unit.
+DICT_UNITS = {"epoch_days_j2000": "days since J2000.0 (UT)", "mean_motion_rev_day": "rev/day",
+              "eccentricity": "1", "inclination_deg": "deg", "raan_deg": "deg",
+              "arg_perigee_deg": "deg", "mean_anomaly_deg": "deg",
+              "bstar_per_earth_radius": "1/Earth radii"}
+
+
+def to_dict(el: Elements) -> dict:
+    """The elements as plain numbers with their units in the keys (:data:`DICT_UNITS`), for a
+    preset's ``"orbit"`` (``{"sgp4": to_dict(el), ...}``) and ``summary.json``."""
+    deg = math.degrees
+    return {"epoch_days_j2000": float(el.epoch),
+            "mean_motion_rev_day": float(el.mean_motion) * _MINUTES_PER_DAY / _TWO_PI,
+            "eccentricity": float(el.eccentricity), "inclination_deg": deg(float(el.inclination)),
+            "raan_deg": deg(float(el.raan)), "arg_perigee_deg": deg(float(el.arg_perigee)),
+            "mean_anomaly_deg": deg(float(el.mean_anomaly)),
+            "bstar_per_earth_radius": float(el.bstar)}
+
+
+def from_dict(d: dict, *, where: str = "orbit.sgp4") -> Elements:
+    """:class:`Elements` from :func:`to_dict`'s plain numbers; raises :class:`ElementSetError`
+    naming ``where`` and the key."""
+    missing = [k for k in DICT_UNITS if k not in d]
+    if missing:
+        raise ElementSetError(f"{where}: missing {', '.join(missing)}")
+    try:
+        v = {k: float(d[k]) for k in DICT_UNITS}
+    except (TypeError, ValueError):
+        raise ElementSetError(f"{where}: every value must be a number ({', '.join(DICT_UNITS)})") from None
+    _check_elements(where, v["mean_motion_rev_day"], v["eccentricity"])
+    return _elements(v["epoch_days_j2000"], v["mean_motion_rev_day"], v["eccentricity"],
+                     v["inclination_deg"], v["raan_deg"], v["arg_perigee_deg"],
+                     v["mean_anomaly_deg"], v["bstar_per_earth_radius"])
+
+
 class ElementSetError(ValueError):
     """A TLE or OMM file that cannot be read: the message names the file, the line or field
     and what is wrong."""

@@ -194,3 +194,38 @@ def test_simulate_names_a_bad_element_file(tmp_path, capsys):
         rc = main(["simulate", "--preset", "quetzal1", *argv, "--out", str(tmp_path / "o")])
         err = capsys.readouterr().err
         assert rc == 2 and words in err and err.count("\n") == 1, err
+
+
+def test_an_element_set_is_plain_preset_data_that_builds_the_same_orbit(tmp_path):
+    from hystjax import environment, presets, simulator
+
+    elements = sgp4.parse_tle(*ISS[1:])
+    preset = presets.get("quetzal1")
+    preset["orbit"] = {"sgp4": sgp4.to_dict(elements)}
+    assert json.loads(json.dumps(preset)) == preset
+    params, config, _, _ = presets.build(preset)
+    t = jnp.linspace(0.0, 86400.0, 9)
+    r, v = environment.state_eci(simulator.environment_plan(params, config), t)
+    r_ref, v_ref = sgp4.position_velocity(sgp4.initialize(elements), t)
+    np.testing.assert_allclose(r, r_ref, rtol=1e-13, atol=1e-6)  # m: the numbers round-trip
+    np.testing.assert_allclose(v, v_ref, rtol=1e-13, atol=1e-9)
+    with pytest.raises(sgp4.ElementSetError, match="orbit.sgp4: missing eccentricity"):
+        presets.build({**preset, "orbit": {"sgp4": {k: 0.0 for k in sgp4.DICT_UNITS
+                                                    if k != "eccentricity"}}})
+
+
+@pytest.mark.slow
+def test_a_sweep_flies_a_tle(tmp_path, capsys):
+    from hystjax.cli import main
+
+    tle = tmp_path / "iss.tle"
+    tle.write_text("\n".join(ISS) + "\n")
+    out = tmp_path / "sweep"
+    rc = main(["sweep", "--preset", "quetzal1", "--n", "2", "--orbits", "1", "--dt", "2",
+               "--tle", str(tle), "--no-progress", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["preset_data"]["orbit"]["object_name"] == "ISS (ZARYA)"
+    assert manifest["preset_data"]["orbit"]["sgp4"]["mean_motion_rev_day"] == pytest.approx(
+        15.49349755, rel=1e-12)

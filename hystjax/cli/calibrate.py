@@ -18,6 +18,7 @@ from pathlib import Path
 
 from ._common import fail
 from ._field import add_field_arguments, apply_field_options
+from ._orbit import add_orbit_arguments, apply_orbit_options
 from ._torques import add_torque_arguments, apply_torque_options
 
 HELP_FIT = ("parameter to fit, NAME[=INITIAL[,LOWER,UPPER]] (empty bound: none); NAME one of "
@@ -42,6 +43,7 @@ def add_parser(sub):
     p.add_argument("--dt", type=float, help="integration step, s (default: the preset's)")
     add_field_arguments(p)
     add_torque_arguments(p)
+    add_orbit_arguments(p)
     p.add_argument("--sample", type=float, default=5.0, help="envelope sampling interval, s (default 5)")
     p.add_argument("--curves", metavar="FILE", help="the rods' model: a reference-curve table or "
                    "a hystjax-rod-model/1 file (JSON)")
@@ -136,7 +138,8 @@ def run(args) -> int:
     except cal.ObservationFileError as exc:
         return fail(str(exc))
     preset = presets.get(args.preset)
-    message = apply_field_options(args, preset["run"]) or apply_torque_options(args, preset)
+    message = (apply_field_options(args, preset["run"]) or apply_torque_options(args, preset)
+               or apply_orbit_options(args, preset))
     if message:
         return fail(message)
     if args.dt is not None:

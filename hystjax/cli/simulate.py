@@ -10,13 +10,13 @@ plotted.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 from pathlib import Path
 
 from ._common import fail
 from ._field import add_field_arguments, apply_field_options, field_label
+from ._orbit import add_orbit_arguments, apply_orbit_options, orbit_label
 from ._torques import add_torque_arguments, apply_torque_options, torque_label
 
 
@@ -37,11 +37,7 @@ def add_parser(sub):
                    help="rod coupling inside a step: B at every RK4 stage (the presets' default) "
                    "or the 1964 scheme (first order, biased; to reproduce the report)")
     m.add_argument("--steps-per-save", type=int, help="accepted steps between saved rows")
-    orbit = m.add_mutually_exclusive_group()
-    orbit.add_argument("--tle", metavar="FILE", help="fly the orbit of this two-line element set "
-                       "(the first in the file) by SGP4, from its epoch, instead of the preset's")
-    orbit.add_argument("--omm", metavar="FILE", help="the same from an orbit mean-elements "
-                       "message (CCSDS OMM in JSON, CSV or XML, as CelesTrak writes it)")
+    add_orbit_arguments(m)
     m.add_argument("--curves", metavar="FILE", help="the rods' model: a reference-curve table or "
                    "a hystjax-rod-model/1 file (JSON)")
     m.add_argument("--out", default="out", metavar="DIR", help="output folder (default ./out)")
@@ -94,32 +90,16 @@ def run(args) -> int:
                        ("rod_update", args.rod_update), ("steps_per_save", args.steps_per_save)):
         if value is not None:
             run_cfg[key] = value
-    message = apply_field_options(args, run_cfg) or apply_torque_options(args, preset)
+    message = (apply_field_options(args, run_cfg) or apply_torque_options(args, preset)
+               or apply_orbit_options(args, preset))
     if message:
         return fail(message)
-    elements = None
-    if args.tle or args.omm:
-        from .. import sgp4
-        from ..orbit import days_to_datetime
-
-        flag, path = ("--tle", args.tle) if args.tle else ("--omm", args.omm)
-        try:
-            elements, name = sgp4.read(path, "tle" if args.tle else "omm")
-        except sgp4.ElementSetError as exc:
-            return fail(f"{flag} {exc}")
-        preset["orbit"] = {"model": "SGP4 (near-Earth; TEME taken as ECI)",
-                           "element_set": str(path), "object_name": name,
-                           "epoch_utc": days_to_datetime(float(elements.epoch)).isoformat(),
-                           "t_counts_from": "the element set's epoch"}
     curves_doc = None
     if args.curves:
         curves_doc = read_model_file(args.curves)
         preset["spacecraft"]["curves"] = str(args.curves)
     params, config, initial, run_cfg = presets.build(
-        {**preset, "orbit": presets.get(args.preset)["orbit"]} if elements is not None else preset,
-        rod_model=None if curves_doc is None else curves_doc.model)
-    if elements is not None:
-        params = dataclasses.replace(params, orbit=elements)
+        preset, rod_model=None if curves_doc is None else curves_doc.model)
     period = float(params.orbit.period)
     if period / config.dt < MIN_STEPS_PER_ORBIT:
         flag = "--dt" if args.dt is not None else f"the preset's dt_s {config.dt:g}"
@@ -207,9 +187,7 @@ def run(args) -> int:
                     for name, (unit, desc) in run.OUTPUT_UNITS.items()},
     }
     run.write_summary(out / "summary.json", summary)
-    orbit_label = ("" if elements is None
-                   else f" in the orbit of {preset['orbit']['object_name'] or 'the element set'} (SGP4)")
-    title = (f"{preset['name']}{orbit_label}: {field_label(config)}{torque_label(config)}, "
+    title = (f"{preset['name']}{orbit_label(preset)}: {field_label(config)}{torque_label(config)}, "
              f"dt {config.dt:g} s, "
              f"{config.rod_update} rod update")
     plot_rods(obs, params.spacecraft.rod_model, out / "rods_bh.png", title=title)

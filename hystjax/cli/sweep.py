@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ._common import fail
 from ._field import add_field_arguments, apply_field_options
+from ._orbit import add_orbit_arguments, apply_orbit_options
 from ._torques import add_torque_arguments, apply_torque_options
 
 DEFAULT_CHUNK = 64
@@ -66,6 +67,7 @@ def add_parser(sub) -> None:
     p.add_argument("--preset", required=True, help="preset name: nwl or quetzal1")
     add_field_arguments(p)
     add_torque_arguments(p)
+    add_orbit_arguments(p)
     p.add_argument("--curves", metavar="FILE", help="the rods' model for every member: a "
                    "reference-curve table or a hystjax-rod-model/1 file (JSON); default the "
                    "preset's table")
@@ -184,7 +186,8 @@ def run(args) -> int:
             f"--preset {args.preset!r}: unknown; choose one of {', '.join(presets.PRESETS)}"
         )
     preset = presets.get(args.preset)
-    message = apply_field_options(args, preset["run"]) or apply_torque_options(args, preset)
+    message = (apply_field_options(args, preset["run"]) or apply_torque_options(args, preset)
+               or apply_orbit_options(args, preset))
     if message:
         return fail(message)
     out = Path(args.out)

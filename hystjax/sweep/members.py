@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import _pytree, attitude, integrate, overrides, simulator
+from .. import _pytree, attitude, integrate, overrides, sgp4, simulator
 from .. import orbit as orbit_mod
 from ..simulator import SimConfig, SimParams, SimState
 from .distributions import FIELDS, AttitudeDist, sample_so3, sample_vertical
@@ -203,7 +203,10 @@ def member_initial_state(params: SimParams, config: SimConfig, d: Draws) -> SimS
 
 def off_vertical_deg(params: SimParams, state: SimState):
     """Angle between the boom (+X) and the local vertical (zenith), deg, in [0, 180]."""
-    r, _ = orbit_mod.state_eci(params.orbit, state.t)
+    if isinstance(params.orbit, sgp4.Elements):  # an element set: its SGP4 position
+        r, _ = sgp4.position_velocity(sgp4.initialize(params.orbit), state.t)
+    else:
+        r, _ = orbit_mod.state_eci(params.orbit, state.t)
     boom = attitude.dcm(state.q)[0]  # body X in ECI components
     cross = jnp.cross(boom, r)
     sq = jnp.sum(cross**2)
