@@ -251,16 +251,16 @@ def _torques(params, config, env, q, omega, rod_b_g):
     if config.aerodynamic:
         _, tau_aero = aerodynamics.force_and_torque(sc.facets, vec3.matvec(c_bi, env.v_air_eci),
                                                     env.density)
-    return tau_gg, tau_mag, tau_srp + tau_aero, tau_aero, b_body, c_bi
+    return tau_gg, tau_mag, tau_srp, tau_aero, b_body, c_bi
 
 
 def _derivatives(params, config, env, q, omega, rod_b_g, inverse_inertia=None):
     inertia = params.spacecraft.inertia
     if inverse_inertia is None:
         inverse_inertia = jnp.linalg.inv(inertia)
-    tau_gg, tau_mag, tau_surface, _, _, c_bi = _torques(params, config, env, q, omega, rod_b_g)
+    tau_gg, tau_mag, tau_srp, tau_aero, _, c_bi = _torques(params, config, env, q, omega, rod_b_g)
     gyro = vec3.cross(omega, vec3.matvec(inertia, omega))
-    omega_dot = vec3.matvec(inverse_inertia, tau_gg + tau_mag + tau_surface - gyro)
+    omega_dot = vec3.matvec(inverse_inertia, tau_gg + tau_mag + tau_srp + tau_aero - gyro)
     q_dot = attitude.quat_derivative(q, omega)
     h = vec3.cross(env.r_eci, env.v_eci)
     omega_orbit_b = vec3.matvec(c_bi, h / vec3.dot(env.r_eci, env.r_eci))  # orbit.orbital_rate
@@ -448,7 +448,7 @@ def initial_state(
 def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
     """The outputs at one state (see :data:`OUTPUT_UNITS` for names and units)."""
     env = environment(params, config, state.t)
-    tau_gg, tau_mag, tau_surface, tau_aero, b_body, c_bi = _torques(
+    tau_gg, tau_mag, tau_srp, tau_aero, b_body, c_bi = _torques(
         params, config, env, state.q, state.omega, state.rods.b)
     c_oi = orbit_mod.orbital_frame(env.r_eci, env.v_eci)
     c_bo = c_bi @ c_oi.T
@@ -475,7 +475,7 @@ def observe(params: SimParams, config: SimConfig, state: SimState) -> dict:
         "rod_depth": state.rods.depth,
         "torque_gg": tau_gg,
         "torque_mag": tau_mag,
-        "torque_srp": tau_surface - tau_aero,
+        "torque_srp": tau_srp,
         "torque_aero": tau_aero,
         "field_body": b_body * 1e9,
         "field_orbital": c_oi @ env.b_eci * 1e9,
