@@ -149,21 +149,79 @@ def plot_rates(obs: dict, path=None, *, title: str = "", period_s: float):
     axes) and the angle between its fixed magnetic moment and the geomagnetic field (0: the
     magnet lies along the field). Long runs are drawn as min-max bands. Writes ``path`` if given;
     returns the Figure."""
+    fig, axes = new_figure(2, 1, figsize=(10, 7.5), sharex=True)
+    _draw_rates_and_magnet(axes[0], axes[1], obs, period_s)
+    axes[0].set_title(title)
+    return _finish(fig, path)
+
+
+def _draw_rates_and_magnet(ax_rates, ax_magnet, obs: dict, period_s: float):
+    """The body rates per axis (deg/s) on ``ax_rates`` and the magnet-field angle (deg) on
+    ``ax_magnet``, the bottom panel, with the orbit axis label; both with grids and legends."""
     orbit = obs["orbit"]
     omega = np.asarray(obs["omega"])
-    fig, axes = new_figure(2, 1, figsize=(10, 7.5), sharex=True)
     for i, (axis, color) in enumerate(zip("xyz", ("tab:blue", "tab:orange", "tab:green"))):
-        draw_series(axes[0], orbit, omega[:, i], label=f"omega_{axis}", color=color)
-    axes[0].set_ylabel("body rate [deg/s]")
-    draw_series(axes[1], orbit, obs["magnet_field_angle"], color="tab:purple",
+        draw_series(ax_rates, orbit, omega[:, i], label=f"omega_{axis}", color=color)
+    ax_rates.set_ylabel("body rate [deg/s]")
+    draw_series(ax_magnet, orbit, obs["magnet_field_angle"], color="tab:purple",
                 label="fixed moment to field")
-    axes[1].set_ylabel("angle between magnet\nand field [deg]")
-    axes[1].set_ylim(0, 180)
-    axes[1].set_xlabel(_orbit_label(period_s))
-    for ax in axes:
+    ax_magnet.set_ylabel("angle between magnet\nand field [deg]")
+    ax_magnet.set_ylim(0, 180)
+    ax_magnet.set_xlabel(_orbit_label(period_s))
+    for ax in (ax_rates, ax_magnet):
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
+
+
+def plot_ram(obs: dict, ram_deg, path=None, *, title: str = "", period_s: float, axis_name: str,
+             envelope=None):
+    """A satellite held by the air against orbits: the angle ``ram_deg`` (deg) between its ram
+    axis (``axis_name``, e.g. "+Z") and the air-relative velocity
+    (:func:`hystjax.run.ram_angle_deg`) with its per-orbit maximum (``envelope``, whole
+    orbits), the body rates, and the angle between its fixed magnetic moment and the field.
+    Long runs are drawn as min-max bands. Writes ``path`` if given; returns the Figure."""
+    fig, axes = new_figure(3, 1, figsize=(10, 9.5), sharex=True)
+    draw_series(axes[0], obs["orbit"], ram_deg, color="0.25", label=f"{axis_name} to the air stream")
+    if envelope is not None and len(envelope):
+        axes[0].plot(_envelope_x(envelope), envelope, "o-", ms=2.5, lw=0.9, color="tab:red",
+                     label="max in each whole orbit")
+    axes[0].set_ylabel(f"angle between {axis_name} and\nair-relative velocity [deg]")
+    axes[0].set_ylim(0, 180)
+    axes[0].grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    _draw_rates_and_magnet(axes[1], axes[2], obs, period_s)
     axes[0].set_title(title)
+    return _finish(fig, path)
+
+
+#: Torque outputs drawn by :func:`plot_torques`: name, label, colour.
+_TORQUES = (("torque_gg", "gravity gradient", "tab:green"), ("torque_mag", "magnetic", "tab:purple"),
+            ("torque_srp", "solar pressure", "tab:orange"), ("torque_aero", "aerodynamic", "tab:blue"))
+
+
+def plot_torques(obs: dict, path=None, *, title: str = "", period_s: float):
+    """The magnitude of each source's torque (N m, log scale) against orbits: gravity gradient,
+    magnetic (rods and fixed moment), solar pressure and aerodynamic, each with its rms in the
+    legend; a source that is off (zero throughout) is named there as off, and zero samples (the
+    Earth's shadow) are gaps. Long runs are drawn as min-max bands. Writes
+    ``path`` if given; returns the Figure."""
+    orbit = obs["orbit"]
+    fig, ax = new_figure(figsize=(10, 4.8))
+    for name, label, color in _TORQUES:
+        m = np.linalg.norm(np.asarray(obs[name], np.float64), axis=-1)
+        if not np.any(m > 0):
+            ax.plot([], [], color=color, label=f"{label}: off")
+            continue
+        rms = float(np.sqrt(np.mean(m**2)))
+        # zero (the solar pressure in the Earth's shadow) has no place on a log axis: a gap
+        draw_series(ax, orbit, np.where(m > 0, m, np.nan), color=color,
+                    label=f"{label}, rms {rms:.2g} N m")
+    ax.set_yscale("log")
+    ax.set_ylabel("torque magnitude [N m]")
+    ax.set_xlabel(_orbit_label(period_s))
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(title)
     return _finish(fig, path)
 
 
@@ -185,7 +243,11 @@ def plot_envelope(envelope, path=None, *, title: str = "", ylabel: str, labels=N
     ax.set_xlabel("orbit (plotted at its end)")
     ax.set_ylabel(ylabel)
     ax.set_ylim(bottom=0)
-    ax.xaxis.set_major_locator(_integer_locator())
+    ax.set_xlim(0.5, max(len(k), 1) + 0.5)  # whole orbits, one point or many
+    if len(k) <= 10:
+        ax.set_xticks(k)
+    else:
+        ax.xaxis.set_major_locator(_integer_locator())
     ax.grid(alpha=0.3)
     ax.set_title(title or "envelope")
     return _finish(fig, path)

@@ -120,6 +120,9 @@ NWL = {
     },
 }
 
+#: Quetzal-1's 95 mm x 1 mm HyMu-80 rod (Alvarez et al. 2023), with the GE report's pole factor.
+_HYMU_ROD = {"length_in": 95e-3 / INCH, "diameter_in": 1e-3 / INCH, "pole_factor": design.GE_POLE_FACTOR}
+
 QUETZAL1 = {
     "name": "quetzal1",
     "description": (
@@ -140,12 +143,7 @@ QUETZAL1 = {
     "spacecraft": {
         "inertia_kg_m2": [[1.9e-3, 0.0, 0.0], [0.0, 1.9e-3, 0.0], [0.0, 0.0, 1.7e-3]],
         "residual_moment_A_m2": [0.0, 0.0, 0.74],
-        "rods": [
-            {"axis_body": [1.0, 0.0, 0.0], "length_in": 95e-3 / INCH, "diameter_in": 1e-3 / INCH,
-             "pole_factor": design.GE_POLE_FACTOR},
-            {"axis_body": [0.0, 1.0, 0.0], "length_in": 95e-3 / INCH, "diameter_in": 1e-3 / INCH,
-             "pole_factor": design.GE_POLE_FACTOR},
-        ],
+        "rods": [{"axis_body": [1.0, 0.0, 0.0], **_HYMU_ROD}, {"axis_body": [0.0, 1.0, 0.0], **_HYMU_ROD}],
         "curves": "datasheet-hymu80-rod-95x1mm",
         "facets": {"box_m": [0.1, 0.1, 0.1135], "offset_m": [0.0, 0.0, 0.0], "specular": 0.1,
                    "diffuse": 0.2},
@@ -175,20 +173,112 @@ QUETZAL1 = {
     },
 }
 
+def _box_inertia(mass_kg, size_m):
+    """Principal inertia (kg m^2) of a uniform box of ``mass_kg`` (kg) and edges ``size_m`` (m)."""
+    a, b, c = size_m
+    return [[mass_kg * (b * b + c * c) / 12.0, 0.0, 0.0], [0.0, mass_kg * (a * a + c * c) / 12.0, 0.0],
+            [0.0, 0.0, mass_kg * (a * a + b * b) / 12.0]]
+
+
+_3U_BOX_M = [0.1, 0.1, 0.3405]
+
+LOW3U = {
+    "name": "low3u",
+    "description": (
+        "A 3U CubeSat with a small permanent magnet along its long axis (+Z) and two HyMu-80 rods, "
+        "low in its orbital decay at 200 km, where the air's torque on its centre of pressure, "
+        "5 cm behind the centre of mass, outweighs the magnet's: the satellite flies +Z into the "
+        "air stream like a weathervane instead of following the field (the regime TNS-0 #2 "
+        "reached in its last month). Judged by the angle between +Z and the air-relative "
+        "velocity; at 400 km the same satellite follows the field."
+    ),
+    "orbit": {
+        "apogee_km": 205.0,
+        "perigee_km": 200.0,
+        "inclination_deg": 51.6,
+        "raan_deg": 0.0,
+        "arg_perigee_deg": 0.0,
+        "true_anomaly_deg": 0.0,
+        "epoch_utc": "2024-01-01T00:00:00",
+    },
+    "spacecraft": {
+        "inertia_kg_m2": _box_inertia(4.0, _3U_BOX_M),
+        "residual_moment_A_m2": [0.0, 0.0, 0.1],
+        "rods": [{"axis_body": [1.0, 0.0, 0.0], **_HYMU_ROD}, {"axis_body": [0.0, 1.0, 0.0], **_HYMU_ROD}],
+        "curves": "datasheet-hymu80-rod-95x1mm",
+        "facets": {"box_m": _3U_BOX_M, "offset_m": [0.0, 0.0, -0.05], "specular": 0.1,
+                   "diffuse": 0.2},
+    },
+    "initial": {"roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": -90.0,
+                "rates_orbital_deg_s": [0.5, 0.0, 0.0]},
+    "run": {"orbits": 3.0, "dt_s": 1.0, "steps_per_save": 10, "field": "dipole",
+            "rod_update": "stage", "aerodynamic": True, "solar_pressure": True,
+            "solar_flux_sfu": 140.0, "metric": "ram", "ram_axis_body": [0.0, 0.0, 1.0]},
+    "assumed": {
+        "orbit": "assumed 200 x 205 km at 51.6 deg: an ISS-deployed CubeSat late in its decay",
+        "orbit.epoch_utc": "assumed 2024-01-01, inside IGRF-14's definitive span",
+        "spacecraft.inertia_kg_m2": "assumed: a uniform 4 kg box of the CubeSat standard's 3U "
+        "size, 10 x 10 x 34.05 cm",
+        "spacecraft.residual_moment_A_m2": "assumed 0.1 A m^2 along +Z: a small magnet of a "
+        "passive magnetic 3U (a 1U such as Quetzal-1 carries 0.74 A m^2)",
+        "spacecraft.rods": "assumed: Quetzal-1's pair of 95 x 1 mm HyMu-80 rods along X and Y, "
+        "pole factor the GE report's 0.73",
+        "spacecraft.curves": "datasheet-path table of a 95 x 1 mm HyMu-80 rod (see quetzal1): "
+        "SYNTHETIC",
+        "spacecraft.facets": "assumed: the 3U box with its centre 5 cm behind the centre of mass "
+        "along -Z (the CubeSat standard allows 7 cm along Z), so the air's torque turns +Z into "
+        "the air stream; 10 % specular and 20 % diffuse reflection; full accommodation, "
+        "re-emission at 0.1 of the incident speed (drag coefficient 2.2 at normal incidence)",
+        "initial": "assumed release: +Z into the air stream (yaw -90 deg in the orbital frame) "
+        "with 0.5 deg/s about X",
+        "run.solar_flux_sfu": "assumed 140 sfu (ECSS-E-ST-10-04C's moderate activity): "
+        "NRLMSIS 2.1's mean density at 200 km is 2.5e-10 kg/m^3 there",
+        "run.metric": "ram: the largest angle per orbit between +Z and the velocity relative to "
+        "the air turning with the Earth",
+    },
+}
+
 #: A fixed moment above this (A m^2) makes a preset magnet-stabilised (judged by its body rate).
 MAGNET_THRESHOLD_A_M2 = 0.05
 
 
+#: The attitude metrics a preset may name in ``run.metric``.
+METRICS = ("off_vertical", "rate", "ram")
+
+
 def metric(preset: dict) -> str:
-    """What judges a preset's attitude: "rate" for a magnet-stabilised one (a fixed moment above
-    :data:`MAGNET_THRESHOLD_A_M2`: its body rates and the magnet's angle from the field),
-    "off_vertical" for a gravity-gradient one (its boom's angle from the local vertical)."""
+    """What judges a preset's attitude: its ``run.metric`` when it names one ("ram": the angle
+    between ``run.ram_axis_body`` and the air-relative velocity); otherwise "rate" for a
+    magnet-stabilised one (a fixed moment above :data:`MAGNET_THRESHOLD_A_M2`: its body rates
+    and the magnet's angle from the field), "off_vertical" for a gravity-gradient one (its
+    boom's angle from the local vertical)."""
+    named = preset.get("run", {}).get("metric")
+    if named is not None:
+        if named not in METRICS:
+            raise ValueError(f"run.metric: expected one of {', '.join(METRICS)}, got {named!r}")
+        if named == "ram":
+            ram_axis(preset)
+        return named
     moment = [float(x) for x in preset["spacecraft"]["residual_moment_A_m2"]]
     return "rate" if math.sqrt(sum(x * x for x in moment)) > MAGNET_THRESHOLD_A_M2 else "off_vertical"
 
 
+def ram_axis(preset: dict) -> list[float]:
+    """The body axis (unit, body axes) a "ram" preset flies into the air stream:
+    ``run.ram_axis_body``, normalised."""
+    axis = preset.get("run", {}).get("ram_axis_body")
+    try:
+        v = [float(x) for x in axis]
+        norm = math.sqrt(sum(x * x for x in v))
+    except (TypeError, ValueError):
+        norm, v = 0.0, []
+    if len(v) != 3 or not (norm > 0 and math.isfinite(norm)):
+        raise ValueError(f"run.ram_axis_body: expected three numbers, not all zero, got {axis!r}")
+    return [x / norm for x in v]
+
+
 #: The presets by name.
-PRESETS = {"nwl": NWL, "quetzal1": QUETZAL1}
+PRESETS = {"nwl": NWL, "quetzal1": QUETZAL1, "low3u": LOW3U}
 
 
 def get(name: str) -> dict:

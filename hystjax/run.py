@@ -261,18 +261,59 @@ def per_orbit_max(orbit_number: np.ndarray, values: np.ndarray, orbits: int | No
             np.nanmax(values[k == i], axis=0).tolist() for i in range(n) if np.any(k == i)]
 
 
-def envelopes(obs: dict, metric: str, whole: int) -> dict:
+def ram_angle_deg(obs: dict, axis_body, *, earth_rotation: bool = True) -> np.ndarray:
+    """The angle (deg, 0 to 180) between the body axis ``axis_body`` (body axes, any length)
+    and the satellite's velocity relative to the air, at each sample of ``obs`` (from its
+    ``quaternion``, ``position_eci`` in m and ``velocity_eci`` in m/s). The air turns with the
+    Earth (:func:`hystjax.aerodynamics.air_relative_velocity`), or stands still in ECI with
+    ``earth_rotation`` False, as the simulator's aerodynamic torque has it."""
+    from . import aerodynamics, attitude
+    from .orbit import EARTH_ROTATION_RATE
+
+    axis = np.asarray(axis_body, np.float64)
+    rate = EARTH_ROTATION_RATE if earth_rotation else 0.0
+    v_air = np.asarray(aerodynamics.air_relative_velocity(
+        np.asarray(obs["position_eci"]), np.asarray(obs["velocity_eci"]), rate))
+    c_bi = np.asarray(jax.vmap(attitude.dcm)(np.asarray(obs["quaternion"], np.float64)))
+    v_body = np.einsum("nij,nj->ni", c_bi, v_air)
+    cos = v_body @ axis / (np.linalg.norm(v_body, axis=1) * np.linalg.norm(axis))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+#: The torque outputs by source, as summary.json names them.
+TORQUE_SOURCES = {"gravity_gradient": "torque_gg", "magnetic": "torque_mag",
+                  "solar_pressure": "torque_srp", "aerodynamic": "torque_aero"}
+
+
+def torque_rms(obs: dict) -> dict:
+    """The root-mean-square magnitude of each source's torque over the samples of ``obs``, N m
+    (:data:`TORQUE_SOURCES`; zero for a source that is switched off)."""
+    return {source: float(np.sqrt(np.mean(np.sum(np.asarray(obs[name]) ** 2, axis=-1))))
+            for source, name in TORQUE_SOURCES.items()}
+
+
+def envelopes(obs: dict, metric: str, whole: int, *, ram_axis_body=None,
+              earth_rotation: bool = True) -> dict:
     """The per-orbit figures that judge a run, over its ``whole`` orbits (:func:`whole_orbits`):
     for ``metric`` "off_vertical" the largest boom off-vertical angle in each orbit (deg); for
     "rate" the largest |omega| per body axis in each orbit (deg/s) and the mean angle between
-    the fixed moment and the field in each orbit (deg); both also over the whole run."""
+    the fixed moment and the field in each orbit (deg); for "ram" the largest angle in each
+    orbit between ``ram_axis_body`` and the air-relative velocity (deg, :func:`ram_angle_deg`
+    with ``earth_rotation``); each also over the whole run."""
     orbit = np.asarray(obs["orbit"])
     if metric == "off_vertical":
         values = np.asarray(obs["off_vertical"])
         return {"off_vertical_max_deg_per_orbit": per_orbit_max(orbit, values, whole),
                 "off_vertical_max_deg_run": float(np.nanmax(values))}
+    if metric == "ram":
+        if ram_axis_body is None:
+            raise ValueError("metric 'ram' needs ram_axis_body, the body axis that faces the air")
+        values = ram_angle_deg(obs, ram_axis_body, earth_rotation=earth_rotation)
+        return {"ram_axis_body": [float(x) for x in ram_axis_body],
+                "ram_angle_max_deg_per_orbit": per_orbit_max(orbit, values, whole),
+                "ram_angle_max_deg_run": float(np.nanmax(values))}
     if metric != "rate":
-        raise ValueError(f"metric must be 'off_vertical' or 'rate', got {metric!r}")
+        raise ValueError(f"metric must be 'off_vertical', 'rate' or 'ram', got {metric!r}")
     rates = np.abs(np.asarray(obs["omega"]))
     angle = np.asarray(obs["magnet_field_angle"])
     k = np.maximum(np.ceil(orbit - 1e-9) - 1, 0).astype(int)
@@ -286,6 +327,14 @@ def envelopes(obs: dict, metric: str, whole: int) -> dict:
 def headline(obs: dict, metric: str, judged: dict) -> str:
     """One line that says how the run went (from :func:`envelopes`): first and last whole orbit."""
     span = f"{float(np.asarray(obs['orbit'])[-1]):.2f} orbits"
+    if metric == "ram":
+        env = judged["ram_angle_max_deg_per_orbit"]
+        axis = axis_name(judged["ram_axis_body"])
+        if not env:
+            return (f"the run ({span}) is shorter than one orbit; max angle between {axis} and "
+                    f"the air-relative velocity over it {judged['ram_angle_max_deg_run']:.1f} deg")
+        return (f"max angle between {axis} and the air-relative velocity per whole orbit: first "
+                f"{env[0]:.1f} deg, last {env[-1]:.1f} deg (orbit {len(env)})")
     if metric == "off_vertical":
         env = judged["off_vertical_max_deg_per_orbit"]
         if not env:
@@ -303,6 +352,15 @@ def headline(obs: dict, metric: str, judged: dict) -> str:
     return (f"max body rate per whole orbit (x, y, z): first {fmt(env[0])} deg/s, last "
             f"{fmt(env[-1])} deg/s (orbit {len(env)}); magnet-field angle, mean over the last "
             f"orbit: {angle[-1]:.1f} deg")
+
+
+def axis_name(axis) -> str:
+    """"+Z" for (0, 0, 1) and the like; the components otherwise."""
+    v = [float(x) for x in axis]
+    for i, name in enumerate("XYZ"):
+        if all(v[j] == 0 for j in range(3) if j != i) and v[i] != 0:
+            return ("+" if v[i] > 0 else "-") + name
+    return "the body axis (" + ", ".join(f"{x:.3g}" for x in v) + ")"
 
 
 def write_summary(path, summary: dict) -> None:

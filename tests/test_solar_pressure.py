@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -140,3 +141,36 @@ def test_simulate_flies_quetzal1_with_solar_pressure(tmp_path, capsys):
     rc = main(["simulate", "--preset", "nwl", "--solar-pressure", "--out", str(tmp_path / "n")])
     err = capsys.readouterr().err
     assert rc == 2 and "--solar-pressure: the nwl preset has no facets" in err and err.count("\n") == 1
+
+
+def test_the_derivative_through_eclipse_entry_and_exit_is_finite_and_matches_differences(sunlit_box):
+    """A whole orbit under radiation pressure alone enters and leaves the Earth's shadow once.
+    Moving the satellite along its orbit (the mean anomaly at the epoch) moves both crossings,
+    so the final body rate depends on the anomaly through the shadow's edges: its forward-mode
+    derivative must be finite and equal central differences of the same run (a hard shadow's
+    derivative would miss the edges' contribution)."""
+    params, config, initial = sunlit_box
+    low, _, _, _ = presets.build(presets.get("low3u"))  # 200 km at 51.6 deg, with eclipses
+    params = dataclasses.replace(params, orbit=low.orbit)
+    s0 = simulator.initial_state(params, config, **initial)
+    saves = int(round(float(params.orbit.period) / config.dt))
+
+    def final_rate(anomaly):
+        orbit = dataclasses.replace(params.orbit, mean_anomaly=anomaly)
+        p = dataclasses.replace(params, orbit=orbit)
+        final, obs = simulator.simulate(p, config, s0, saves)
+        return final.omega, obs["shadow_fraction"]
+
+    m0 = params.orbit.mean_anomaly
+    run = jax.jit(lambda m: jax.jvp(lambda a: final_rate(a)[0], (m,), (jnp.ones_like(m),)))
+    _, tangent = run(m0)
+    nu = np.asarray(jax.jit(lambda m: final_rate(m)[1])(m0))
+    assert nu.min() == 0.0 and nu.max() == 1.0  # in and out of the umbra
+    assert np.any(np.diff(nu) < 0) and np.any(np.diff(nu) > 0)
+    h = 1e-6  # rad: 7 m along the orbit, far inside one step's motion
+    plus, minus = (np.asarray(run(m0 + d)[0]) for d in (h, -h))
+    central = (plus - minus) / (2 * h)
+    assert np.all(np.isfinite(np.asarray(tangent)))
+    scale = np.abs(central).max()
+    assert scale > 0
+    np.testing.assert_allclose(np.asarray(tangent), central, rtol=0, atol=1e-5 * scale)

@@ -4,7 +4,7 @@
 
     hystjax simulate [--preset NAME] [--orbits N] [--dt S] [--field dipole|axial-dipole|igrf]
                      [--field-degree N] [--gauss-file FILE] [--dipole-gauss G10,G11,H11]
-                     [--no-earth-rotation] [--solar-pressure] [--aero] [--solar-flux F107]
+                     [--no-earth-rotation] [--[no-]solar-pressure] [--[no-]aero] [--solar-flux F107]
                      [--rod-update report|stage]
                      [--tle FILE | --omm FILE] [--curves FILE] [--out DIR]
     hystjax trace CURVES.json FIELD.csv [-o OUT.csv] [--initial-direction up|down]

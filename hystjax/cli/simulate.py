@@ -3,7 +3,8 @@ plotted.
 
     hystjax simulate [--preset NAME] [--orbits N] [--dt S] [--field dipole|axial-dipole|igrf]
                      [--field-degree N] [--gauss-file FILE] [--dipole-gauss G10,G11,H11]
-                     [--no-earth-rotation] [--solar-pressure] [--aero] [--solar-flux F107]
+                     [--no-earth-rotation] [--[no-]solar-pressure] [--[no-]aero]
+                     [--solar-flux F107]
                      [--rod-update report|stage]
                      [--tle FILE | --omm FILE] [--curves FILE] [--out DIR]
 """
@@ -28,7 +29,7 @@ def add_parser(sub):
         description="Simulate a preset (default nwl) and write trajectory.csv, summary.json and "
         "PNG plots to the output folder.",
     )
-    m.add_argument("--preset", default="nwl", help="preset name: nwl or quetzal1 (default nwl)")
+    m.add_argument("--preset", default="nwl", help="preset name: nwl, quetzal1 or low3u (default nwl)")
     m.add_argument("--orbits", type=float, help="length of the run, orbits (default: the preset's)")
     m.add_argument("--dt", type=float, help="integration step, s (default: the preset's)")
     add_field_arguments(m)
@@ -49,7 +50,7 @@ def add_parser(sub):
 
 #: The files ``hystjax simulate`` writes; a new run removes the previous run's before it starts.
 SIMULATE_OUTPUTS = ("trajectory.csv", "trajectory.csv.partial", "summary.json", "angles.png",
-                    "rates.png", "envelope.png", "rods_bh.png")
+                    "rates.png", "ram.png", "torques.png", "envelope.png", "rods_bh.png")
 #: ``hystjax simulate`` refuses a run beyond these without ``--force``: steps, and bytes of CSV.
 MAX_STEPS = 50_000_000
 MAX_CSV_BYTES = 2 * 10**9
@@ -70,7 +71,7 @@ def run(args) -> int:
 
     from .. import __version__, presets, run
     from ..modelfile import read_model_file
-    from ..plots import plot_attitude, plot_envelope, plot_rates, plot_rods
+    from ..plots import plot_attitude, plot_envelope, plot_ram, plot_rates, plot_rods, plot_torques
     from ..simulator import initial_state
 
     if args.preset not in presets.PRESETS:
@@ -132,7 +133,11 @@ def run(args) -> int:
 
     curves_name = preset["spacecraft"]["curves"]
     curves_file = curves_doc or presets.embedded_curves_file(curves_name)
-    metric = presets.metric(preset)
+    try:
+        metric = presets.metric(preset)
+        ram_axis = presets.ram_axis(preset) if metric == "ram" else None
+    except ValueError as exc:
+        return fail(f"preset {preset['name']}: {exc}")
     provenance = {
         "written_by": f"hystjax {__version__} simulate",
         "preset": preset["name"],
@@ -168,7 +173,8 @@ def run(args) -> int:
     wall = time.perf_counter() - t0
     health = run.health(final)
     whole = run.whole_orbits(obs["orbit"], config.dt, period)
-    judged = run.envelopes(obs, metric, whole)
+    judged = run.envelopes(obs, metric, whole, ram_axis_body=ram_axis,
+                           earth_rotation=config.earth_rotation)
     summary = {
         "preset": preset,
         "config": {k: getattr(config, k) for k in config.__dataclass_fields__},
@@ -183,6 +189,7 @@ def run(args) -> int:
         "health": health,
         "judged_by": metric,
         **judged,
+        "torque_rms_N_m": run.torque_rms(obs),
         "columns": {name: {"unit": unit, "description": desc}
                     for name, (unit, desc) in run.OUTPUT_UNITS.items()},
     }
@@ -197,15 +204,32 @@ def run(args) -> int:
         plot_envelope(envelope, out / "envelope.png", title=title,
                       ylabel="max boom off-vertical angle in the orbit [deg]")
         plots = "angles.png, envelope.png, rods_bh.png"
+    elif metric == "ram":
+        envelope = judged["ram_angle_max_deg_per_orbit"]
+        axis_name = run.axis_name(ram_axis)
+        plot_ram(obs, run.ram_angle_deg(obs, ram_axis, earth_rotation=config.earth_rotation),
+                 out / "ram.png", title=title, period_s=period, axis_name=axis_name,
+                 envelope=envelope)
+        plot_envelope(envelope, out / "envelope.png", title=title,
+                      ylabel=f"max angle between {axis_name}\nand the air stream in the orbit [deg]")
+        plots = "ram.png, envelope.png, rods_bh.png"
     else:
         envelope = judged["body_rate_max_deg_s_per_orbit"]
         plot_rates(obs, out / "rates.png", title=title, period_s=period)
         plot_envelope(envelope, out / "envelope.png", title=title, labels=["|omega_x|", "|omega_y|",
                       "|omega_z|"], ylabel="max body rate in the orbit [deg/s]")
         plots = "rates.png, envelope.png, rods_bh.png"
+    if config.solar_pressure or config.aerodynamic:
+        plot_torques(obs, out / "torques.png", title=title, period_s=period)
+        plots = plots.replace(", rods_bh.png", ", torques.png, rods_bh.png")
     print(f"hystjax: {num_steps} steps ({summary['simulated_orbits']:.2f} orbits) in {wall:.1f} s; "
           f"wrote {out}/trajectory.csv, summary.json, {plots}", file=sys.stderr)
     print(f"hystjax: {run.headline(obs, metric, judged)}", file=sys.stderr)
+    if config.solar_pressure or config.aerodynamic:
+        rms = summary["torque_rms_N_m"]
+        print("hystjax: torque rms (N m): " + ", ".join(
+            f"{source.replace('_', ' ')} {value:.2g}" for source, value in rms.items()),
+            file=sys.stderr)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:

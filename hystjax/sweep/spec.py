@@ -208,8 +208,12 @@ def _version() -> str:
     return __version__
 
 
-#: "rate" for a magnet-stabilised preset, else "off_vertical" (:func:`hystjax.presets.metric`).
-default_metric = presets.metric
+def default_metric(preset: dict) -> str:
+    """A sweep's headline metric for a preset: :func:`hystjax.presets.metric`, except that a
+    preset judged by its "ram" angle, which the sweep's member reduction does not follow, is
+    judged by its body rate."""
+    named = presets.metric(preset)
+    return "rate" if named == "ram" else named
 
 
 @dataclasses.dataclass(frozen=True)
