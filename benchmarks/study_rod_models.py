@@ -1,7 +1,7 @@
 """Every rod model fitted to the shipped surrogate's ring-sample curves, judged on histories none
 of them saw, from the surrogate's known rod response. Prints its figures; asserts nothing.
 
-    python benchmarks/study_rod_models.py [--random 20] [--no-cross]
+    python benchmarks/study_rod_models.py [--random 20] [--no-cross] [--congruency]
 
 The truth is the surrogate's Preisach model (fitting.surrogate), a family none of the fitted
 models belongs to, driven as a rod (H_e = H_i + D_M B solved exactly, the report's D_M). Each
@@ -15,7 +15,9 @@ Then the reverse (``--cross``, on by default): a Jiles-Atherton rod (Js 10 kG, a
 Oe, c 0.25, tip 0.4 Oe) makes the measured branches (the major loop both ways, four reversal
 curves from the descending branch and one descending curve from the ascending branch, 60
 samples each), every model is fitted to them and judged on ``--random`` random histories and on
-the energy per cycle of symmetric loops, all traced by the Jiles-Atherton rod itself.
+the energy per cycle of symmetric loops, all traced by the Jiles-Atherton rod itself; and how
+far that rod is from the congruency of minor loops that every Preisach model has
+(``--congruency`` prints only this).
 """
 
 from __future__ import annotations
@@ -59,7 +61,13 @@ def main(argv=None) -> int:
     parser.add_argument("--random", type=int, default=20, help="random histories (default 20)")
     parser.add_argument("--no-cross", dest="cross", action="store_false",
                         help="skip the Jiles-Atherton truth")
+    parser.add_argument("--congruency", action="store_true",
+                        help="print only the Jiles-Atherton truth's departure from congruency")
     args = parser.parse_args(argv)
+    fractions = (0.1, 0.3, 0.5, 0.7, 1.0)
+    if args.congruency:
+        congruency(fractions)
+        return 0
     d_m = ge1964.D_M_REPORT
     loops = readers.read_long_csv(surrogate.DATA_FILE)
     branches = list(loops.branches)
@@ -70,7 +78,6 @@ def main(argv=None) -> int:
     print(f"held-out histories from the Preisach rod: {time.perf_counter() - t0:.0f} s")
     ex = models.experiments(branches, d_m=d_m)
     b_tip = ex.b_tip
-    fractions = (0.1, 0.3, 0.5, 0.7, 1.0)
     print(f"B_tip {b_tip:.0f} G; errors RMS as % of B_tip; loop-area ratios traced/true at "
           f"{', '.join(f'{f:g}' for f in fractions)} of the tip")
     for name in models.MODEL_NAMES:
@@ -89,6 +96,7 @@ def main(argv=None) -> int:
               + "; ".join(cells) + "; areas " + ", ".join(f"{r:.3f}" for r in ratios))
     if args.cross:
         cross_family(args.random, fractions)
+        congruency(fractions)
     return 0
 
 
@@ -97,9 +105,36 @@ def _traced(model, paths):
     return np.asarray(jax.jit(run)(jnp.asarray(paths)))
 
 
+def _ja_truth(h_tip):
+    return JilesAtherton.create(10_000.0, 0.06, 0.04, 0.0, 0.25, h_tip=h_tip)
+
+
+def congruency(fractions, h_tip=0.4, n=120):
+    """How far the Jiles-Atherton truth is from the congruency that every Preisach model has.
+    In a Preisach model the rise of B along an ascending branch from a reversal at H_r depends
+    on H_r alone (2 E(H, H_r), Mayergoyz 1991), so the steady symmetric loop between +-f h_tip
+    and the reversal curve from the descending major loop at -f h_tip rise by the same amount
+    from -f h_tip to +f h_tip. Prints the truth's two rises and their ratio per fraction f: a
+    ratio away from 1 is a loop no Preisach fit to the reversal curves can reproduce."""
+    truth = _ja_truth(h_tip)
+    phase = np.linspace(0.0, 2.0 * np.pi, 240, endpoint=False)
+    print("Jiles-Atherton truth against Preisach congruency: rise of B (G) from -f to +f of the tip")
+    for f in fractions:
+        ascending = np.linspace(-f * h_tip, f * h_tip, n)
+        cycles = np.tile(-f * h_tip * np.cos(phase), 3)
+        loop = np.asarray(tracing.trace(truth, jnp.asarray(np.r_[cycles, ascending]),
+                                        initial_increment=1.0).b)
+        down = np.linspace(h_tip, -f * h_tip, 200)
+        forc = np.asarray(tracing.trace(truth, jnp.asarray(np.r_[down, ascending]),
+                                        initial_increment=-1.0).b)
+        rise_loop, rise_forc = loop[-1] - loop[-n], forc[-1] - forc[-n]
+        print(f"  f {f:g}: steady symmetric loop {rise_loop:.1f}, reversal curve from the major "
+              f"loop {rise_forc:.1f}, ratio {rise_loop / rise_forc:.3f}")
+
+
 def cross_family(n_random, fractions, h_tip=0.4, n=60):
     """Every model fitted to a Jiles-Atherton rod's branches, judged by that rod."""
-    truth = JilesAtherton.create(10_000.0, 0.06, 0.04, 0.0, 0.25, h_tip=h_tip)
+    truth = _ja_truth(h_tip)
     up = np.linspace(-h_tip, h_tip, n)
     shapes = [("major-ascending", "major-ascending", up), ("major-descending", "major-descending", up[::-1])]
     shapes += [(f"ascending-{f:+.1f}", "ascending", np.linspace(f * h_tip, h_tip, n))
