@@ -42,6 +42,7 @@ density B (G), which the hysteresis model uses. In free space H [Oe] = 1e4 x B_e
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -356,6 +357,11 @@ def advance(params: SimParams, config: SimConfig, state: SimState, num_steps: in
             jax.tree_util.tree_map(lambda a: a[1::2], env),
             jax.tree_util.tree_map(lambda a: a[2::2], env)]
 
+    # Each step is checkpointed: reverse mode stores only the state between steps and recomputes
+    # a step's intermediates when it differentiates that step, instead of stacking every
+    # intermediate of the block (one write and one read per intermediate and step). The forward
+    # program is the same.
+    @functools.partial(jax.checkpoint, prevent_cse=False)
     def one(s, xs):
         j, e0, e1, e2 = xs
         new = _advance_one(params, config, prepared, s, t0 + j * dt, (e0, e1, e2))
