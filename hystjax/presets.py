@@ -173,6 +173,7 @@ QUETZAL1 = {
     },
 }
 
+
 def _box_inertia(mass_kg, size_m):
     """Principal inertia (kg m^2) of a uniform box of ``mass_kg`` (kg) and edges ``size_m`` (m)."""
     a, b, c = size_m

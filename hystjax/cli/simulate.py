@@ -203,7 +203,7 @@ def run(args) -> int:
         plot_attitude(obs, out / "angles.png", title=title, period_s=period, envelope=envelope)
         plot_envelope(envelope, out / "envelope.png", title=title,
                       ylabel="max boom off-vertical angle in the orbit [deg]")
-        plots = "angles.png, envelope.png, rods_bh.png"
+        plots = ["angles.png", "envelope.png"]
     elif metric == "ram":
         envelope = judged["ram_angle_max_deg_per_orbit"]
         axis_name = run.axis_name(ram_axis)
@@ -212,18 +212,18 @@ def run(args) -> int:
                  envelope=envelope)
         plot_envelope(envelope, out / "envelope.png", title=title,
                       ylabel=f"max angle between {axis_name}\nand the air stream in the orbit [deg]")
-        plots = "ram.png, envelope.png, rods_bh.png"
+        plots = ["ram.png", "envelope.png"]
     else:
         envelope = judged["body_rate_max_deg_s_per_orbit"]
         plot_rates(obs, out / "rates.png", title=title, period_s=period)
         plot_envelope(envelope, out / "envelope.png", title=title, labels=["|omega_x|", "|omega_y|",
                       "|omega_z|"], ylabel="max body rate in the orbit [deg/s]")
-        plots = "rates.png, envelope.png, rods_bh.png"
+        plots = ["rates.png", "envelope.png"]
     if config.solar_pressure or config.aerodynamic:
         plot_torques(obs, out / "torques.png", title=title, period_s=period)
-        plots = plots.replace(", rods_bh.png", ", torques.png, rods_bh.png")
+        plots.append("torques.png")
     print(f"hystjax: {num_steps} steps ({summary['simulated_orbits']:.2f} orbits) in {wall:.1f} s; "
-          f"wrote {out}/trajectory.csv, summary.json, {plots}", file=sys.stderr)
+          f"wrote {out}/trajectory.csv, summary.json, {', '.join(plots + ['rods_bh.png'])}", file=sys.stderr)
     print(f"hystjax: {run.headline(obs, metric, judged)}", file=sys.stderr)
     if config.solar_pressure or config.aerodynamic:
         rms = summary["torque_rms_N_m"]

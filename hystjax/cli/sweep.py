@@ -64,7 +64,7 @@ def add_parser(sub) -> None:
         "flux_stretch, field_stretch, residual_moment_x_A_m2, residual_moment_y_A_m2, "
         "residual_moment_z_A_m2, epoch_offset_days.",
     )
-    p.add_argument("--preset", required=True, help="preset name: nwl or quetzal1")
+    p.add_argument("--preset", required=True, help="preset name: nwl, quetzal1 or low3u")
     add_field_arguments(p)
     add_torque_arguments(p)
     add_orbit_arguments(p)
