@@ -6,7 +6,16 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import jax
+import jax.numpy as jnp
 import optax
+
+
+def strongly_typed(tree):
+    """``tree`` with every leaf a strongly typed array of its dtype. optax's initial L-BFGS
+    state holds weakly typed scalars (its line-search information), which a step returns
+    strongly typed; a jitted step given the initial state would otherwise compile a second
+    program for the first step."""
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=jnp.result_type(x)), tree)
 
 
 def lbfgs_stepper(objective: Callable) -> tuple[Callable, Callable]:
@@ -22,4 +31,4 @@ def lbfgs_stepper(objective: Callable) -> tuple[Callable, Callable]:
         updates, state = opt.update(g, state, x, value=value, grad=g, value_fn=objective)
         return optax.apply_updates(x, updates), state, value
 
-    return opt.init, step
+    return lambda x: strongly_typed(opt.init(x)), step

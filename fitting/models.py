@@ -43,6 +43,7 @@ import optax
 from hystjax import FlatleyHenretty, JilesAtherton, rodmodel
 
 from . import everett, readers, workflow
+from ._optim import strongly_typed
 
 __all__ = ["MODEL_NAMES", "CrossValidation", "Experiments", "ModelFit", "compare",
            "cross_validate", "experiments", "fit_model", "traced"]
@@ -164,10 +165,13 @@ def rig_experiments(loops, *, cycles: int = RIG_CYCLES) -> Experiments:
         b_tip=float(np.max(np.abs(measured[big]))), centred=np.ones(len(loops)))
 
 
+@jax.jit
 def traced(model, fields, direction):
     """B (G) of ``model`` along each experiment's field path, (E, L): each starts at its first
     field (:func:`hystjax.rodmodel.init` in ``direction``) and takes the rest as accepted
-    steps. Traceable and differentiable in the model."""
+    steps. Traceable and differentiable in the model. Jitted, so that the calls made outside
+    a compiled fit (its errors, a test's replay) compile one program per model type and shape
+    instead of a new scan at each call."""
 
     def one(path, start):
         state = rodmodel.init(model, path[0], start)
@@ -289,6 +293,7 @@ def _objective(name: str, theta, data: _FitData):
 
 
 _OPTIMIZER = optax.lbfgs()
+_objective_jit = jax.jit(_objective, static_argnums=0)
 
 
 @functools.partial(jax.jit, static_argnums=0)
@@ -393,8 +398,8 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
                         jnp.asarray(np.zeros(len(ex.names)) if ex.centred is None else ex.centred))
         theta = jnp.asarray(first(ex) if start is None else start)
         if theta.ndim == 2:  # several starts: the one of the lowest objective
-            theta = theta[int(np.nanargmin([float(_objective(name, t, data)) for t in theta]))]
-        state = _OPTIMIZER.init(theta)
+            theta = theta[int(np.nanargmin([float(_objective_jit(name, t, data)) for t in theta]))]
+        state = strongly_typed(_OPTIMIZER.init(theta))  # one program for every step
         best = (math.inf, theta)
         for _ in range(int(steps)):
             new, state, value = _lbfgs_step(name, theta, state, data)
@@ -403,7 +408,7 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
             if float(value) < best[0]:
                 best = (float(value), theta)
             theta = new
-        final = float(_objective(name, theta, data))
+        final = float(_objective_jit(name, theta, data))
         if math.isfinite(final) and final < best[0]:
             best = (final, theta)
         model, theta_end = make(best[1], jnp.asarray(ex.h_tip)), np.asarray(best[1])

@@ -57,6 +57,24 @@ def test_cross_validation_leaves_out_every_branch_but_the_major_ascending_one():
     assert cv.score < 1e-6  # the family's own data: every left-out curve is predicted
 
 
+def test_a_fit_compiles_its_step_once_and_a_repeated_fit_compiles_nothing():
+    """The L-BFGS step is one program for the first step and the rest (optax's initial state
+    holds weakly typed scalars, which a step's output does not), and the replays outside the
+    step (the errors, the choice among starts) are compiled once per model type and shape: a
+    second fit of the same shapes builds nothing. 50 samples a branch: shapes no other test of
+    this module uses."""
+    truth = FlatleyHenretty.create(10_000.0, 3000.0, 0.03)
+    data = branches_of(truth, 0.4, n=50)
+    steps_before = models._lbfgs_step._cache_size()
+    first = models.fit_model("flatley-henretty", data, steps=4)
+    assert models._lbfgs_step._cache_size() == steps_before + 1
+    compiled = models.traced._cache_size()
+    again = models.fit_model("flatley-henretty", data, steps=4)
+    assert models._lbfgs_step._cache_size() == steps_before + 1
+    assert models.traced._cache_size() == compiled
+    np.testing.assert_array_equal(again.theta, first.theta)
+
+
 @pytest.mark.slow
 def test_on_a_jiles_atherton_rod_the_jiles_atherton_fit_predicts_best():
     """Data of another family than two of the three models: the comparison must name the
