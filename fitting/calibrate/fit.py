@@ -8,10 +8,14 @@ optionally from the best of a scan of starting points in the free coordinates.
 Derivatives (``derivative=``):
 
 * ``"forward"``: residuals and their Jacobian in one forward-mode pass (``jax.jacfwd``, one
-  tangent per parameter); no memory beyond a forward run. ``"auto"`` picks it for up to 3
-  parameters.
+  tangent per parameter); no memory beyond a forward run. ``"auto"`` picks it: it also gives
+  the Jacobian that the uncertainty needs, and on a 2-core machine it was faster than reverse
+  mode at every parameter count measured, 1 to 12 (an Adam step of the nwl problem of
+  ``benchmarks/bench_calibration_derivatives.py``: 140 against 378 ms with 8 parameters, 284
+  against 471 ms with 12; docs/calibration.md).
 * ``"reverse"``: ``jax.value_and_grad`` through the two-level checkpointed run (memory ~ sqrt
-  of the steps); cheaper for many parameters.
+  of the steps), for parameter counts beyond those; the uncertainty still takes one
+  forward-mode Jacobian at the end.
 * ``"secant"``: central differences with a finite step ``secant_step`` in the free
   coordinates, the 2n + 1 runs vmapped in one call. For **tumbling** spacecraft over long
   horizons: the exact derivative of one trajectory then measures how the phase of the tumble
@@ -374,7 +378,7 @@ def calibrate(
     if derivative not in ("auto", "forward", "reverse", "secant"):
         raise ValueError(f"derivative must be auto, forward, reverse or secant, got {derivative!r}")
     if derivative == "auto":
-        derivative = "forward" if len(parameters) <= 3 else "reverse"
+        derivative = "forward"
     if not (secant_step > 0):
         raise ValueError(f"secant_step must be positive, got {secant_step!r}")
     if not (isinstance(scan_starts, int) and scan_starts >= 1):
