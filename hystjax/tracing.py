@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import jax
@@ -64,6 +65,7 @@ def trace_from(model: rodmodel.Model, state, fields_oe) -> TraceResult:
     return TraceResult(b=b, depth=depth, direction=direction, final=final)
 
 
+@functools.partial(jax.jit, static_argnames=("capacity",))
 def trace(
     model: rodmodel.Model,
     fields_oe,
@@ -75,9 +77,10 @@ def trace(
 
     The rod starts on the major loop at ``fields_oe[0]`` (rule 1 of section 4.2.1); each later
     sample is one accepted step of :func:`hystjax.rodmodel.update` (for a GE table,
-    :func:`hystjax.hysteresis.update_rod`). Pure and traceable:
-    wrap it in ``jax.jit`` (with ``capacity`` static), ``jax.vmap`` over rods or batches, and
-    differentiate it with ``jax.grad``/``jax.jvp``.
+    :func:`hystjax.hysteresis.update_rod`). Pure and jitted (``capacity`` static): a repeated
+    call with the same kind of model and the same number of samples runs the program compiled
+    the first time (called bare, a scan is compiled anew at every call). ``jax.vmap`` it over
+    rods or batches, and differentiate it with ``jax.grad``/``jax.jvp``.
 
     Args:
         model: the rod model: a GE reference-curve table (Oe, G) or any

@@ -538,3 +538,19 @@ def test_zero_initial_increment_is_descending(curves):
     up = hystjax.update_rod(curves, state, h0 + 0.01)
     assert int(down.depth) == 2 and int(down.direction) == -1
     assert int(up.depth) == 3 and int(up.direction) == 1
+
+
+def test_a_repeated_trace_runs_the_program_compiled_the_first_time(curves):
+    """``trace`` is jitted: another history of the same length (and the same model kind) adds
+    no program, and the result equals the trace of the bare function, which compiles its scan
+    anew at every call, to rounding (the bare one computes the initial state an operation at a
+    time; compiled, XLA fuses it: 5.5e-14 relative was measured on b[0])."""
+    fields = 0.4 * np.sin(np.linspace(0.0, 12.0, 137))  # a length no other test traces
+    before = trace._cache_size()
+    first = trace(curves, fields)
+    assert trace._cache_size() == before + 1
+    second = trace(curves, 0.9 * fields)
+    assert trace._cache_size() == before + 1
+    bare = trace.__wrapped__(curves, jnp.asarray(0.9 * fields))
+    np.testing.assert_allclose(np.asarray(second.b), np.asarray(bare.b), rtol=1e-12, atol=0.0)
+    assert not np.array_equal(np.asarray(first.b), np.asarray(second.b))

@@ -39,7 +39,6 @@ def add_parser(sub):
 
 def run(args) -> int:
     """Run ``hystjax trace``; returns the exit status."""
-    import jax
     import jax.numpy as jnp
     import numpy as np
 
@@ -69,8 +68,7 @@ def run(args) -> int:
     fields = read_field_csv(args.field, "H", min_rows=2)
     fields_oe = units.h_to_oe(fields, doc.h_unit)
     increment = {"up": 1.0, "down": -1.0, None: None}[args.initial_direction]
-    run = jax.jit(trace, static_argnames="capacity")
-    result = run(doc.model, jnp.asarray(fields_oe), initial_increment=increment, capacity=capacity)
+    result = trace(doc.model, jnp.asarray(fields_oe), initial_increment=increment, capacity=capacity)
     b = units.b_from_g(np.asarray(result.b), doc.b_unit)
     depth = np.asarray(result.depth)
     if not np.all(np.isfinite(b)):
