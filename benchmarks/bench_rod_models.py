@@ -97,7 +97,7 @@ def batch(scenario, model, members, steps, rod_update):
 def rod_alone(model, n):
     t = np.linspace(0.0, 40 * np.pi, n)
     h = jnp.asarray(0.3 * np.sin(t) + 0.05 * np.sin(7.3 * t))
-    run = jax.jit(tracing.trace)
+    run = tracing.trace  # jitted
     jax.block_until_ready(run(model, h))
     return n / best_of(run, model, h)
 

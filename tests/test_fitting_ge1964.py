@@ -8,7 +8,6 @@ the demagnetization correction (eq. 1) is part of the round trip. Only the major
 and four reversal curves (the report's curves 1, 3, 5, 7, 9) are used.
 """
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -52,7 +51,7 @@ def segments(*points, n=300):
     return np.concatenate(parts)
 
 
-trace_jit = jax.jit(hystjax.trace)
+trace_jit = hystjax.trace  # jitted
 
 
 def worst_forc_error(table, reversal_fields, n=300):

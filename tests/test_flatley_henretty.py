@@ -36,7 +36,7 @@ def published_branch(h, direction, b_s=BS_G, b_r=BR_G, h_c=HC_OE):
     return 2 * b_s / np.pi * np.arctan(k * (np.asarray(h) - direction * h_c))
 
 
-TRACE = jax.jit(tracing.trace)
+TRACE = tracing.trace  # jitted
 
 
 def test_limiting_loop_is_the_published_arctangent():

@@ -15,7 +15,7 @@ from hystjax import curve_flux_density, init_rod, peek_flux_density, trace, upda
 H_TIP = 0.5924
 B_TIP = 9200.0
 
-trace_jit = jax.jit(trace, static_argnames="capacity")
+trace_jit = trace  # jitted, capacity static
 
 
 def p(curves, k, x):

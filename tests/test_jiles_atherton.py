@@ -34,7 +34,7 @@ def model(**changes):
                                 substeps=substeps, **p)
 
 
-TRACE = jax.jit(tracing.trace)
+TRACE = tracing.trace  # jitted
 
 
 def test_anhysteretic_initial_susceptibility_is_js_over_3a_minus_alpha_js():

@@ -39,7 +39,7 @@ def model(nodes=81, d_m=0.0):
     return Preisach.create(everett_table(surrogate_everett, H_T, nodes), H_T, d_m=d_m)
 
 
-TRACE = jax.jit(tracing.trace, static_argnames="capacity")
+TRACE = tracing.trace  # jitted, capacity static
 
 
 def _history(seed, reversals=10, per_leg=25):

@@ -303,7 +303,7 @@ def _rod_in_rotating_frame(curves, h0, samples=6000, revolutions=4):
     b0 = h0 * 1e-4
     theta = 2 * np.pi * np.arange(revolutions * samples + 1) / samples
     h = 1e4 * b0 * np.cos(theta)
-    result = jax.jit(hystjax.trace)(curves, jnp.asarray(h))
+    result = hystjax.trace(curves, jnp.asarray(h))
     assert int(result.final.beyond_tip_count) == 0 and int(result.final.overflow_count) == 0
     last = slice((revolutions - 1) * samples, revolutions * samples + 1)
     b = np.asarray(result.b)

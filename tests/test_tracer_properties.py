@@ -15,7 +15,6 @@ so that one compiled program serves every example. H in Oe, B in G.
 
 from __future__ import annotations
 
-import jax
 import numpy as np
 from analytic_loop import make_curves
 from hypothesis import HealthCheck, given, settings
@@ -30,7 +29,7 @@ N = 96  # samples per history
 TOL = 1e-9 * B_TIP
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
-_trace = jax.jit(hystjax.trace, static_argnames="capacity")
+_trace = hystjax.trace  # jitted, capacity static
 
 
 def _pad(fields):
