@@ -26,7 +26,7 @@ import numpy as np
 
 from fitting import calibrate as cal
 from hystjax import presets
-from hystjax.xla_cpu import prefer_sequential_schedule
+from hystjax.xla_cpu import prefer_cpu_flags
 
 #: The free parameters, in the order they are added (rod_moment_scale and flux_stretch change
 #: the simulation alike, so only the first is here).
@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("--counts", default="1,4,8,12", help="numbers of free parameters")
     parser.add_argument("--derivatives", default="forward,reverse")
     args = parser.parse_args()
-    prefer_sequential_schedule()
+    prefer_cpu_flags()
     nwl = presets.build(presets.get("nwl"))
     params, initial = nwl.params, nwl.initial
     config = dataclasses.replace(nwl.config, dt=20.0)

@@ -25,8 +25,9 @@ Figures, all float64 on this process's CPU devices:
    as the sweep does (under ``vmap`` the full rod path alone is cheaper);
 3. the ratio of each JAX figure to the best numba figure at the same size.
 
-XLA's sequential CPU schedule is selected first, as the ``hystjax`` command does
-(:mod:`hystjax.xla_cpu`); ``--default-schedule`` keeps XLA's default to compare.
+XLA's CPU settings of :mod:`hystjax.xla_cpu` (the sequential schedule, the elemental emitter) are
+selected first, as the ``hystjax`` command does; ``--xla-defaults`` keeps XLA's defaults to
+compare.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp
 
 from hystjax import presets, simulator
-from hystjax.xla_cpu import prefer_sequential_schedule
+from hystjax.xla_cpu import prefer_cpu_flags
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 try:
@@ -83,11 +84,11 @@ def main() -> None:
     parser.add_argument("--batch-steps", type=int, default=600, help="steps per member")
     parser.add_argument("--threads", default="1,2", help="numba thread counts")
     parser.add_argument("--rod-update", default="stage", choices=("stage", "report"))
-    parser.add_argument("--default-schedule", action="store_true",
-                        help="keep XLA's default CPU scheduler (see hystjax.xla_cpu)")
+    parser.add_argument("--xla-defaults", action="store_true",
+                        help="keep XLA's default CPU settings (see hystjax.xla_cpu)")
     args = parser.parse_args()
-    if not args.default_schedule:
-        prefer_sequential_schedule()  # as the hystjax command does, before the first computation
+    if not args.xla_defaults:
+        prefer_cpu_flags()  # as the hystjax command does, before the first computation
     batches = [int(b) for b in args.batches.split(",")]
     threads = [int(t) for t in args.threads.split(",")]
     steps = max(SAVE_EVERY, args.steps // SAVE_EVERY * SAVE_EVERY)

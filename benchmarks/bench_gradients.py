@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hystjax import longrun, presets, simulator
-from hystjax.xla_cpu import prefer_sequential_schedule
+from hystjax.xla_cpu import prefer_cpu_flags
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import best_of  # noqa: E402
@@ -92,7 +92,7 @@ def main() -> None:
                         help="step counts for the memory table (comma-separated)")
     parser.add_argument("--run-steps", type=int, default=24000, help="steps of the timed runs")
     args = parser.parse_args()
-    prefer_sequential_schedule()  # as the hystjax command does (hystjax.xla_cpu)
+    prefer_cpu_flags()  # as the hystjax command does (hystjax.xla_cpu)
     steps = [int(x) for x in args.steps.split(",")]
     print(f"jax {jax.__version__} on {jax.devices()[0].platform} ({jax.device_count()} device(s)), float64; "
           f"quetzal1, dt 0.5 s, {K}-step blocks (a week = 1 209 600 steps)")

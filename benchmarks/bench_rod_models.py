@@ -40,7 +40,7 @@ from hystjax import presets, simulator, tracing
 from hystjax.flatley_henretty import FlatleyHenretty
 from hystjax.jiles_atherton import JilesAtherton
 from hystjax.preisach import Preisach, everett_table
-from hystjax.xla_cpu import prefer_sequential_schedule
+from hystjax.xla_cpu import prefer_cpu_flags
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import best_of
@@ -109,7 +109,7 @@ def main(argv=None) -> int:
     parser.add_argument("--batch-steps", type=int, default=600)
     parser.add_argument("--rod-update", choices=["stage", "report"], default="stage")
     args = parser.parse_args(argv)
-    prefer_sequential_schedule()
+    prefer_cpu_flags()
     scenario = presets.build(presets.get("nwl"))
     print(f"nwl preset, {args.rod_update} coupling, {jax.devices()[0].platform}, float64")
     base = {}

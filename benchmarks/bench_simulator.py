@@ -1,14 +1,15 @@
 """Simulator throughput and compile time, and the wall time of the default ``hystjax simulate``.
 Prints its figures.
 
-    python benchmarks/bench_simulator.py [--steps N] [--batch B] [--batch-steps M] [--default-schedule]
+    python benchmarks/bench_simulator.py [--steps N] [--batch B] [--batch-steps M] [--xla-defaults]
 
 For the nwl preset (4 rods) with the dipole and with IGRF-14 (degree 13): simulated RK4 steps per
 second for one trajectory and for a vmapped batch of B trajectories, the compile time of each;
 for quetzal1 (2 rods, its box moved 1 cm off the centre of mass) the same with the surface
 torques off, with solar pressure, with the aerodynamic torque and with both; and (unless --no-cli) the wall time of ``hystjax simulate`` with no arguments, cold (no
-compilation cache) and warm. XLA's sequential CPU schedule is selected first, as the ``hystjax``
-command does (:mod:`hystjax.xla_cpu`); ``--default-schedule`` keeps XLA's default.
+compilation cache) and warm. XLA's CPU settings of :mod:`hystjax.xla_cpu` (the sequential
+schedule, the elemental emitter) are selected first, as the ``hystjax`` command does;
+``--xla-defaults`` keeps XLA's defaults.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import dataclasses  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from hystjax import presets, simulator, surface  # noqa: E402
-from hystjax.xla_cpu import prefer_sequential_schedule  # noqa: E402
+from hystjax.xla_cpu import prefer_cpu_flags  # noqa: E402
 
 
 def _bench(fn, *args):
@@ -81,11 +82,11 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--batch-steps", type=int, default=600)
     parser.add_argument("--no-cli", action="store_true")
-    parser.add_argument("--default-schedule", action="store_true",
-                        help="keep XLA's default CPU scheduler (see hystjax.xla_cpu)")
+    parser.add_argument("--xla-defaults", action="store_true",
+                        help="keep XLA's default CPU settings (see hystjax.xla_cpu)")
     args = parser.parse_args()
-    if not args.default_schedule:
-        prefer_sequential_schedule()  # as the hystjax command does, before the first computation
+    if not args.xla_defaults:
+        prefer_cpu_flags()  # as the hystjax command does, before the first computation
     print(f"jax {jax.__version__} on {jax.devices()[0].platform} ({jax.device_count()} device(s)), float64")
     for field in ("dipole", "igrf"):
         params, config, initial, _ = presets.build(presets.get("nwl"))

@@ -1,5 +1,6 @@
-"""Test configuration: float64 throughout, compiled programs dropped after each module (an
-optional persistent compilation cache for the session), tests/ importable, shared fixtures."""
+"""Test configuration: XLA's CPU settings of the hystjax command, float64 throughout, compiled
+programs dropped after each module (an optional persistent compilation cache for the session),
+tests/ importable, shared fixtures."""
 
 import atexit
 import gc
@@ -9,7 +10,13 @@ import sys
 import tempfile
 from pathlib import Path
 
-import jax
+from hystjax.xla_cpu import prefer_cpu_flags
+
+# The tests run the programs the hystjax command runs (hystjax.xla_cpu); set before JAX's first
+# computation, and inherited by the command-line and notebook runs the tests start.
+prefer_cpu_flags()
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 # the CLI keeps a persistent compilation cache in the user's cache folder; tests leave it alone

@@ -308,7 +308,8 @@ def test_eight_fake_cpu_devices_give_the_same_numbers(reference, tmp_path):
     """)
     env = {
         **os.environ,
-        "XLA_FLAGS": "--xla_force_host_platform_device_count=8",
+        # the session's CPU settings (conftest) and eight host devices
+        "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=8",
         "JAX_PLATFORMS": "cpu",
     }
     proc = subprocess.run(

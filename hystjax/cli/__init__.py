@@ -58,9 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         args = _build_parser().parse_args(argv)
     except SystemExit as exc:  # argparse has printed its one-line error (or --help)
         return exc.code if isinstance(exc.code, int) else 2
-    from ..xla_cpu import prefer_sequential_schedule
+    from ..xla_cpu import prefer_cpu_flags
 
-    prefer_sequential_schedule()  # before JAX's first computation (see hystjax.xla_cpu)
+    prefer_cpu_flags()  # before JAX's first computation (see hystjax.xla_cpu)
     import jax
 
     jax.config.update("jax_enable_x64", True)
