@@ -37,7 +37,7 @@ import re
 import numpy as np
 
 from hystjax import units
-from hystjax.textfiles import read_text_file
+from hystjax.textfiles import InputFileError, read_text_file
 
 #: The branch kinds, in the order a LoopSet lists them.
 KINDS = ("major-ascending", "major-descending", "ascending", "descending")
@@ -52,7 +52,7 @@ MIN_POINTS = 3
 B_SATURATION_MAX_G = 24500.0
 
 
-class LoopFileError(ValueError):
+class LoopFileError(InputFileError):
     """A loop file that cannot be read; the message is one line naming the file, the line or row
     and what is wrong."""
 

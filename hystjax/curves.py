@@ -33,13 +33,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _pytree, units
-from .textfiles import read_text_file, write_text_atomic  # noqa: F401  (write_text_atomic: public here)
+from .textfiles import InputFileError, read_text_file, write_text_atomic  # noqa: F401  (write_text_atomic: public here)
 
 FORMAT_TAG = "hystjax-reference-curves/1"
 MIN_CURVES = 3
 
 
-class CurvesFileError(ValueError):
+class CurvesFileError(InputFileError):
     """A reference-curve file or table that cannot be used; the message is one line that names
     the file and the field at fault."""
 

@@ -9,10 +9,10 @@ import os
 
 import numpy as np
 
-from .textfiles import read_text_file, write_text_atomic
+from .textfiles import InputFileError, read_text_file, write_text_atomic
 
 
-class FieldFileError(ValueError):
+class FieldFileError(InputFileError):
     """A field CSV that cannot be used; the message is one line naming the file, row and value."""
 
 

@@ -7,7 +7,13 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["read_text_file", "write_text_atomic"]
+__all__ = ["InputFileError", "read_text_file", "write_text_atomic"]
+
+
+class InputFileError(ValueError):
+    """The base of the errors for an input file that cannot be used (a curve table, a field
+    history, a measured loop); the message is one line naming the file and the line, field or
+    value at fault, and the ``hystjax`` command prints it as it is."""
 
 
 def read_text_file(path: str | os.PathLike, error: type[Exception], *, bom: bool = True) -> str:

@@ -279,8 +279,8 @@ def test_float64_gives_no_precision_warning():
 def test_the_main_job_shows_the_rods_capture_the_boom(tmp_path, capsys):
     """The README's main job (`hystjax simulate`, no arguments) runs long enough to show the
     damper work: the boom's largest angle from the vertical falls from 36 deg in the first orbit
-    to about 5 deg in the 200th (measured 36.2 and 5.7 deg; the last ten orbits range from 4.5 to
-    5.9 deg, and which value the 200th takes depends on rounding)."""
+    to about 5 deg in the 200th (measured 36.2 deg, and 5.5 to 6.2 deg in the 200th: which value
+    it takes depends on rounding, and the last ten orbits range from 4.2 to 6.3 deg)."""
     out = tmp_path / "out"
     rc = main(["simulate", "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err

@@ -66,14 +66,11 @@ def main(argv: list[str] | None = None) -> int:
     jax.config.update("jax_enable_x64", True)
     _enable_compilation_cache(jax)
 
-    from fitting.readers import LoopFileError
-
-    from ..curves import CurvesFileError
-    from ..fieldio import FieldFileError
+    from ..textfiles import InputFileError  # a curve table's, a field history's or a loop's
 
     try:
         return _command(args.command).run(args)
-    except (CurvesFileError, FieldFileError, LoopFileError) as exc:
+    except InputFileError as exc:
         return fail(str(exc))
     except OSError as exc:
         return fail(f"{exc.filename or ''}: {exc.strerror or exc}")
