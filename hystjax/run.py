@@ -23,6 +23,7 @@ _QUATERNION = ("s", "x", "y", "z")  # scalar first
 
 
 _chunk_runner = jax.jit(simulator.simulate, static_argnames=("config", "num_saves"))
+_observe = jax.jit(simulator.observe, static_argnums=1)
 
 
 def _layout(shapes: dict) -> list[tuple[str, str, str, int | None]]:
@@ -125,10 +126,7 @@ def run(
         chunk_saves = max(1, min(num_saves, 200))
     chunk_steps = chunk_saves * k
     chunks = math.ceil(num_steps / chunk_steps)
-    # the initial state's row from the chunk program itself, with no step valid (every row is
-    # then the observation of ``state``): one program to compile instead of two
-    _, first = _chunk_runner(params, config, state, num_saves=chunk_saves, num_valid=0)
-    first = jax.tree_util.tree_map(lambda x: np.asarray(x)[:1], first)
+    first = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], _observe(params, config, state))
     pieces = [first]
     cols_header = columns_of(first)
     partial = None

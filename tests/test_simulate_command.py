@@ -140,7 +140,7 @@ def test_sigint_between_chunks_says_what_was_kept(tmp_path, capsys, monkeypatch)
 
     def interrupting(*args, **kwargs):
         calls.append(1)
-        if len(calls) == 4:  # the initial row's call, two chunks, then the third chunk
+        if len(calls) == 3:
             raise KeyboardInterrupt
         return real(*args, **kwargs)
 
