@@ -11,12 +11,13 @@ dozen floating-point operations each. Two of XLA's CPU defaults are made for lar
   results are the same bit for bit: only the order of the kernels changes, not what any of them
   computes.
 * **The kernel emitter.** By default XLA's CPU backend builds each fusion through its MLIR
-  fusion emitters, which set up an MLIR context per fusion; for this project's programs that
-  setup is most of the compile. XLA's elemental emitter, its older path, compiles the default
-  ``hystjax simulate`` program in about two thirds of the time (3.1-4.7 s against 4.7-8.7 s
-  on a 2-core AMD EPYC, ``jax 0.10.2``) and runs it as fast. Its kernels round differently in
-  the last bits (1e-9 relative after 7,200 steps of nwl), so a long chaotic run such as the
-  default 200-orbit nwl run ends on a slightly different libration phase.
+  fusion emitters, which set up an MLIR context per fusion; for this project's programs of many
+  small fusions that setup is a large part of the compile. XLA's elemental emitter, its older
+  path, compiles the default ``hystjax simulate`` program in about two thirds of the time
+  (3.1-4.7 s against 4.7-8.7 s on a 2-core AMD EPYC, ``jax 0.10.2``) and runs it as fast. Its
+  kernels round differently in the last bits (1e-9 relative after 7,200 steps of nwl), so a
+  long chaotic run such as the default 200-orbit nwl run ends on a slightly different
+  libration phase.
 
 XLA stops the process on a flag it does not know, and the elemental emitter is being retired
 from XLA, so :data:`ELEMENTAL_EMITTER` is added only for the jaxlib versions in
