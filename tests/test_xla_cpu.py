@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,35 +54,36 @@ def test_xla_accepts_the_flags_of_the_installed_jaxlib():
     assert out.stdout.strip() == "3.0"
 
 
-_RUN = """
-import json
-import jax
-jax.config.update("jax_enable_x64", True)
-from hystjax import presets, simulator
-sc = presets.build(presets.get("nwl"))
-final = jax.jit(simulator.advance, static_argnums=(1, 3))(
-    sc.params, sc.config, sc.initial_state(), 600)
-print(json.dumps({"omega": final.omega.tolist(), "q": final.q.tolist(),
-                  "b": final.rods.b.tolist(), "work": float(final.work)}))
-"""
+def _nwl_after_600_steps() -> dict:
+    """The nwl preset's state after 600 steps (about one orbit), as lists."""
+    import jax
+
+    from hystjax import presets, simulator
+
+    sc = presets.build(presets.get("nwl"))
+    final = jax.jit(simulator.advance, static_argnums=(1, 3))(
+        sc.params, sc.config, sc.initial_state(), 600)
+    return {"omega": final.omega.tolist(), "q": final.q.tolist(), "b": final.rods.b.tolist(),
+            "work": float(final.work)}
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(ELEMENTAL_EMITTER not in cpu_flags(),
-                    reason="the elemental emitter is not selected on this jaxlib")
+@pytest.mark.skipif(ELEMENTAL_EMITTER not in os.environ.get("XLA_FLAGS", ""),
+                    reason="the elemental emitter is not selected in this session (conftest)")
 def test_the_elemental_emitter_agrees_with_xlas_default_to_rounding():
-    """600 steps (one orbit and a fifth) of the nwl preset compiled with XLA's default emitter
-    and with the elemental one: the same state to 1e-11 relative. The two round differently in
-    the last bits (measured below 1e-13 here); a kernel that computed something else would differ at
-    1e-3 or more."""
-    runs = {}
-    for name, flags in (("default", SEQUENTIAL_SCHEDULE),
-                        ("elemental", f"{SEQUENTIAL_SCHEDULE} {ELEMENTAL_EMITTER}")):
-        env = {**os.environ, "XLA_FLAGS": flags, "JAX_PLATFORMS": "cpu"}
-        out = subprocess.run([sys.executable, "-c", _RUN], capture_output=True, text=True,
-                             check=False, env=env, timeout=300)
-        assert out.returncode == 0, out.stderr[-3000:]
-        runs[name] = json.loads(out.stdout.strip().splitlines()[-1])
+    """600 steps (about one orbit) of the nwl preset compiled in this session, with the
+    elemental emitter that conftest selects, and in a process with XLA's default emitter: the
+    same state to 1e-11 relative. The two round differently in the last bits (measured below
+    1e-13 here); a kernel that computed something else would differ at 1e-3 or more."""
+    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); import json, jax; "
+            "jax.config.update('jax_enable_x64', True); "
+            "from test_xla_cpu import _nwl_after_600_steps; print(json.dumps(_nwl_after_600_steps()))")
+    env = {**os.environ, "XLA_FLAGS": SEQUENTIAL_SCHEDULE, "JAX_PLATFORMS": "cpu"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=False, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    default = json.loads(out.stdout.strip().splitlines()[-1])
+    elemental = _nwl_after_600_steps()
     for key in ("omega", "q", "b", "work"):
-        a, b = np.asarray(runs["default"][key]), np.asarray(runs["elemental"][key])
+        a, b = np.asarray(default[key]), np.asarray(elemental[key])
         np.testing.assert_allclose(b, a, rtol=1e-11, atol=1e-11 * np.max(np.abs(a)), err_msg=key)
