@@ -14,7 +14,9 @@ dozen floating-point operations each. Two of XLA's CPU defaults are made for lar
   fusion emitters, which set up an MLIR context per fusion; for this project's programs of many
   small fusions that setup is a large part of the compile. XLA's elemental emitter, its older
   path, compiles the default ``hystjax simulate`` program in about two thirds of the time
-  (3.1-4.7 s against 4.7-8.7 s on a 2-core AMD EPYC, ``jax 0.10.2``) and runs it as fast. Its
+  (3.1-4.7 s against 4.7-8.7 s on a 2-core AMD EPYC, ``jax 0.10.2``); it runs one trajectory
+  at about the same speed or a little slower and a vmapped batch 1.3 to 2.4 times faster
+  (``benchmarks/bench_core.py``; the README gives the figures). Its
   kernels round differently in the last bits (1e-9 relative after 7,200 steps of nwl), so a
   long chaotic run such as the default 200-orbit nwl run ends on a slightly different
   libration phase.
