@@ -77,7 +77,7 @@ import optax
 import hystjax
 from hystjax import ReferenceCurves
 
-from ._optim import lbfgs_stepper
+from ._optim import HostObjective, lbfgs_stepper
 
 __all__ = [
     "ComparisonReport",
@@ -617,17 +617,24 @@ def joint_fit(
         terms = {"ends": ends_term, "monotonic": mono, "order": order, "loop": loop, "prior": prior}
         return data + penalty, (data, penalty, terms)
 
-    def objective(flat):
-        return parts(flat)[0]
-
+    # the objective and its gradient are one program; the optimisers' steps call it rather than
+    # compile it again inside their own programs
     value_and_grad = jax.jit(jax.value_and_grad(parts, has_aux=True))
     adam = optax.adam(learning_rate)
 
     @jax.jit
+    def adam_update(flat, state, g):
+        updates, state = adam.update(g, state, flat)
+        return optax.apply_updates(flat, updates), state, jnp.linalg.norm(g)
+
     def adam_step(flat, state):
         (loss, aux), g = value_and_grad(flat)
-        updates, state = adam.update(g, state, flat)
-        return optax.apply_updates(flat, updates), state, loss, aux, jnp.linalg.norm(g)
+        new, state, gnorm = adam_update(flat, state, g)
+        return new, state, loss, aux, gnorm
+
+    def loss_and_grad(flat):
+        (loss, _), g = value_and_grad(jnp.asarray(flat))
+        return loss, g
 
     losses, datas, pens, gnorms = [], [], [], []
     flat = flat0
@@ -650,7 +657,7 @@ def joint_fit(
     stages = ("adam",) if steps else ()
     if lbfgs_steps:
         flat = best[1]
-        lbfgs_init, lbfgs_step = lbfgs_stepper(objective)
+        lbfgs_init, lbfgs_step = lbfgs_stepper(HostObjective(loss_and_grad, flat.size).fn)
         state = lbfgs_init(flat)
         for _ in range(int(lbfgs_steps)):
             new, state, value = lbfgs_step(flat, state)

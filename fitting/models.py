@@ -29,7 +29,6 @@ Preisach table, which is the material's and carries D_M), B in G.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,12 +37,12 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from hystjax import FlatleyHenretty, JilesAtherton, rodmodel
 
 from . import everett, readers, workflow
-from ._optim import strongly_typed
+from ._optim import HostObjective, lbfgs_stepper
+from ._programs import _cached_program, _fingerprint
 
 __all__ = ["MODEL_NAMES", "CrossValidation", "Experiments", "ModelFit", "compare",
            "cross_validate", "experiments", "fit_model", "traced"]
@@ -292,19 +291,17 @@ def _objective(name: str, theta, data: _FitData):
     return jnp.sum(data.mask * (b - data.target) ** 2) / data.scale
 
 
-_OPTIMIZER = optax.lbfgs()
 _objective_jit = jax.jit(_objective, static_argnums=0)
+_value_and_grad = jax.jit(jax.value_and_grad(_objective, argnums=1), static_argnums=0)
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _lbfgs_step(name: str, theta, state, data: _FitData):
-    """One optax L-BFGS step (zoom line search) on :func:`_objective`; returns the new
-    parameters, the optimiser state and the objective at ``theta``."""
-    objective = functools.partial(_objective, name, data=data)
-    value, grad = optax.value_and_grad_from_state(objective)(theta, state=state)
-    updates, state = _OPTIMIZER.update(grad, state, theta, value=value, grad=grad,
-                                       value_fn=objective)
-    return optax.apply_updates(theta, updates), state, value
+def _lbfgs_stepper(name: str, data: _FitData, n: int):
+    """optax L-BFGS (zoom line search) on :func:`_objective` of the (n,) parameters: ``(init,
+    step)`` of :func:`fitting._optim.lbfgs_stepper`, whose step calls the one compiled
+    value-and-gradient program of this model type and these shapes (:data:`_value_and_grad`,
+    shared by every fold) through :class:`fitting._optim.HostObjective`."""
+    objective = HostObjective(lambda theta: _value_and_grad(name, jnp.asarray(theta), data), n)
+    return lbfgs_stepper(objective.fn)
 
 
 def _major(ex: Experiments) -> tuple[np.ndarray, np.ndarray]:
@@ -399,10 +396,12 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
         theta = jnp.asarray(first(ex) if start is None else start)
         if theta.ndim == 2:  # several starts: the one of the lowest objective
             theta = theta[int(np.nanargmin([float(_objective_jit(name, t, data)) for t in theta]))]
-        state = strongly_typed(_OPTIMIZER.init(theta))  # one program for every step
+        init, step = _cached_program(("lbfgs", name, _fingerprint(data)),
+                                     lambda: _lbfgs_stepper(name, data, theta.size))
+        state = init(theta)
         best = (math.inf, theta)
         for _ in range(int(steps)):
-            new, state, value = _lbfgs_step(name, theta, state, data)
+            new, state, value = step(theta, state)
             if not math.isfinite(float(value)):
                 break
             if float(value) < best[0]:

@@ -1,5 +1,5 @@
 """Test helpers shared across the suite: the presets built once, pytree comparison, a circular
-orbit and its gravity-gradient Jacobi integral."""
+orbit and its gravity-gradient Jacobi integral, a count of XLA compilations."""
 
 from __future__ import annotations
 
@@ -94,3 +94,26 @@ def preisach_at_scale(h_tip: float, b_tip: float, nodes: int = 21):
 
     e = everett_table(everett, h_tip, nodes)
     return Preisach.create(e * (b_tip - h_tip) / e[-1, 0], h_tip)
+
+
+class CompileCounter:
+    """Counts XLA compilations while it is active (``with CompileCounter() as c: ...``, then
+    ``c.count``), from JAX's monitoring event for each backend compile; a program found in
+    JAX's caches is not counted."""
+
+    EVENT = "/jax/core/compile/backend_compile_duration"
+
+    def __init__(self):
+        self.count = 0
+
+    def _listener(self, event, duration, **kwargs):
+        if event == self.EVENT:
+            self.count += 1
+
+    def __enter__(self):
+        jax.monitoring.register_event_duration_secs_listener(self._listener)
+        return self
+
+    def __exit__(self, *exc):
+        jax.monitoring.unregister_event_duration_listener(self._listener)
+        return False

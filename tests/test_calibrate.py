@@ -16,7 +16,7 @@ from helpers import scenario
 
 import hystjax
 from fitting import calibrate as cal
-from fitting.calibrate._programs import _PROGRAMS
+from fitting._programs import _PROGRAMS
 from fitting.calibrate.fit import _scan_offsets
 from fitting.cases import quetzal1 as q1
 from hystjax import presets

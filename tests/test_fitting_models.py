@@ -18,6 +18,8 @@ from fitting import models, readers
 from hystjax import FlatleyHenretty, JilesAtherton, Preisach, read_model_file, tracing
 from hystjax.cli import main
 
+from helpers import CompileCounter
+
 SURROGATE = str(Path(__file__).resolve().parent.parent / "fitting" / "data" / "surrogate-al-8kg.csv")
 
 
@@ -57,21 +59,20 @@ def test_cross_validation_leaves_out_every_branch_but_the_major_ascending_one():
     assert cv.score < 1e-6  # the family's own data: every left-out curve is predicted
 
 
-def test_a_fit_compiles_its_step_once_and_a_repeated_fit_compiles_nothing():
-    """The L-BFGS step is one program for the first step and the rest (optax's initial state
-    holds weakly typed scalars, which a step's output does not), and the replays outside the
-    step (the errors, the choice among starts) are compiled once per model type and shape: a
-    second fit of the same shapes builds nothing. 50 samples a branch: shapes no other test of
-    this module uses."""
+def test_a_fit_compiles_its_objective_once_and_a_repeated_fit_compiles_nothing():
+    """The objective with its gradient is one program, which the L-BFGS steps and their line
+    searches call (it is not compiled again inside the step's program); the replays outside the
+    step (the errors, the choice among starts) are compiled once per model type and shape; and
+    a second fit of the same data (a notebook cell run again) compiles nothing and gives the
+    same parameters bit for bit. 50 samples a branch: shapes no other test of this module uses."""
     truth = FlatleyHenretty.create(10_000.0, 3000.0, 0.03)
     data = branches_of(truth, 0.4, n=50)
-    steps_before = models._lbfgs_step._cache_size()
+    objectives_before = models._value_and_grad._cache_size()
     first = models.fit_model("flatley-henretty", data, steps=4)
-    assert models._lbfgs_step._cache_size() == steps_before + 1
-    compiled = models.traced._cache_size()
-    again = models.fit_model("flatley-henretty", data, steps=4)
-    assert models._lbfgs_step._cache_size() == steps_before + 1
-    assert models.traced._cache_size() == compiled
+    assert models._value_and_grad._cache_size() == objectives_before + 1
+    with CompileCounter() as compiles:
+        again = models.fit_model("flatley-henretty", data, steps=4)
+    assert compiles.count == 0
     np.testing.assert_array_equal(again.theta, first.theta)
 
 

@@ -52,8 +52,8 @@ from hystjax import longrun
 from hystjax.simulator import SimConfig, SimParams
 from hystjax.textfiles import read_text_file, write_text_atomic
 
-from .._optim import lbfgs_stepper
-from ._programs import _cached_program, _fingerprint
+from .._optim import HostObjective, lbfgs_stepper
+from .._programs import _cached_program, _fingerprint
 from .model import make_setup, predict
 from .observations import Observations
 from .parameters import PARAMETERS, Parameter
@@ -240,51 +240,6 @@ def _check_parameters(parameters: Sequence[Parameter]) -> tuple[Parameter, ...]:
     return parameters
 
 
-class _HostObjective:
-    """The objective as a host function with a memo of the last evaluations, wrapped for optax
-    with ``jax.pure_callback`` + ``jax.custom_vjp`` (its gradient comes from the compiled
-    long-run program, whichever derivative mode; optax's own programs stay tiny)."""
-
-    def __init__(self, value_and_grad: Callable, n: int, on_eval: Callable | None):
-        self._vg = value_and_grad
-        self._memo: dict = {}
-        self.evaluations = 0
-        self._on_eval = on_eval
-        spec = jax.ShapeDtypeStruct((), jnp.float64)
-        gspec = jax.ShapeDtypeStruct((n,), jnp.float64)
-
-        def host(u):
-            key = np.asarray(u, np.float64).tobytes()
-            if key not in self._memo:
-                # callbacks run with the default device set; clear it so that the compiled
-                # long-run program of the caller's context is reused, not compiled again
-                with jax.default_device(None):
-                    v, g = self._vg(np.asarray(u, np.float64))
-                self.evaluations += 1
-                if len(self._memo) > 8:
-                    self._memo.clear()
-                self._memo[key] = (np.float64(v), np.asarray(g, np.float64))
-                if self._on_eval is not None:
-                    self._on_eval(np.asarray(u, np.float64), float(v))
-            return self._memo[key]
-
-        self.host = host
-
-        @jax.custom_vjp
-        def fn(u):
-            return jax.pure_callback(lambda x: host(x)[0], spec, u)
-
-        def fwd(u):
-            v, g = jax.pure_callback(host, (spec, gspec), u)
-            return v, g
-
-        def bwd(g, ct):
-            return (g * ct,)
-
-        fn.defvjp(fwd, bwd)
-        self.fn = fn
-
-
 def _calibration_programs(parameters, setup, derivative, secant_step, base, initial, segments, obs_j,
                           w_j, m):
     """The jitted functions of one calibration, of the free coordinates u: weighted residuals
@@ -454,7 +409,7 @@ def calibrate(
     else:
         starts = [u0]
 
-    objective = _HostObjective(vg, n, None)
+    objective = HostObjective(vg, n)
 
     def optimise(u0):
         """Adam, then L-BFGS, from u0: (best cost, best u), the costs, the stages."""

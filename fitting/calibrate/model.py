@@ -23,7 +23,7 @@ import numpy as np
 from hystjax import longrun
 from hystjax.simulator import SimConfig, SimParams, initial_state
 
-from ._programs import _cached_program, _fingerprint
+from .._programs import _cached_program, _fingerprint
 from .observations import Observations
 from .parameters import apply_parameters
 

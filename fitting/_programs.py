@@ -1,4 +1,5 @@
-"""The cache of compiled programs (envelopes and calibrations), kept for reuse between calls."""
+"""The cache of compiled programs (calibrations, envelopes and model fits), kept for reuse between
+calls."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import hashlib
 import jax
 import numpy as np
 
-# Compiled programs, kept for reuse: a calibration or envelope repeated with the same layout and
+# Compiled programs, kept for reuse: a calibration, envelope or fit repeated with the same layout and
 # the same data (a notebook cell run again) runs the programs compiled the first time. The data
 # are compiled in as constants, so a repeated call gives the same numbers bit for bit.
 _PROGRAMS: collections.OrderedDict = collections.OrderedDict()
