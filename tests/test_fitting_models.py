@@ -13,12 +13,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import CompileCounter
 
 from fitting import models, readers
 from hystjax import FlatleyHenretty, JilesAtherton, Preisach, read_model_file, tracing
 from hystjax.cli import main
-
-from helpers import CompileCounter
 
 SURROGATE = str(Path(__file__).resolve().parent.parent / "fitting" / "data" / "surrogate-al-8kg.csv")
 
