@@ -55,6 +55,7 @@ from collections.abc import Callable
 import jax
 import jax.flatten_util
 import jax.numpy as jnp
+import numpy as np
 
 from . import attitude, integrate
 from .integrate import CHECKPOINTS, REDUCTIONS, Plan
@@ -156,12 +157,26 @@ def envelope(params: SimParams, config: SimConfig, state: SimState, plan: Plan, 
 
 
 def value_and_jacfwd(f: Callable, x):
-    """``(f(x), J)`` by forward mode: one batched ``jax.jvp`` per element of the pytree ``x``
-    (the primal is computed once), J with the output's shape followed by ``x``'s structure (as
-    :func:`jax.jacfwd`). Memory: that of a forward run times the tangent count, nothing stored
-    per step."""
-    jac, value = jax.jacfwd(lambda v: (f(v), f(v)), has_aux=True)(x)
-    return value, jac
+    """``(f(x), J)`` by forward mode: ``jax.jvp`` vmapped over the unit tangents of the pytree
+    ``x``, J with the output's shape followed by ``x``'s structure (as :func:`jax.jacfwd`). ``f``
+    is traced once, and its value is the jvp's primal (unbatched, computed once), not a second
+    run of ``f``. Memory: that of a forward run times the tangent count, nothing stored per
+    step."""
+    flat, unravel = jax.flatten_util.ravel_pytree(x)
+    leaves, treedef = jax.tree_util.tree_flatten(x)
+    splits = np.cumsum([np.size(leaf) for leaf in leaves])[:-1]
+
+    def push(tangent):
+        return jax.jvp(lambda v: f(unravel(v)), (flat,), (tangent,))
+
+    value, jac_flat = jax.vmap(push, out_axes=(None, -1))(jnp.eye(flat.size, dtype=flat.dtype))
+
+    def per_leaf(j):  # (out..., n) -> x's structure of (out..., leaf shape)
+        parts = jnp.split(j, splits, axis=-1)
+        return treedef.unflatten([p.reshape(j.shape[:-1] + np.shape(leaf))
+                                  for p, leaf in zip(parts, leaves, strict=True)])
+
+    return value, jax.tree_util.tree_map(per_leaf, jac_flat)
 
 
 def forward_mode(f: Callable) -> Callable:
