@@ -1,6 +1,6 @@
 """Test configuration: XLA's CPU settings of the hystjax command, float64 throughout, compiled
-programs kept across modules until the process holds too many (an optional persistent
-compilation cache for the session), tests/ importable, shared fixtures."""
+programs dropped after each module (an optional persistent compilation cache for the session),
+tests/ importable, shared fixtures."""
 
 import atexit
 import gc
@@ -45,40 +45,17 @@ from helpers import scenario  # noqa: E402
 SHARED = TESTS.parent.parent / "shared"
 
 
-#: Memory mappings of this process above which compiled programs are dropped after a module.
-MAX_MAPPINGS = 20_000
-#: Resident memory (bytes) above which compiled programs are dropped after a module.
-MAX_RESIDENT = 3 * 2**30
-
-
-def _mappings_and_resident():
-    """(memory mappings, resident bytes) of this process, or None where /proc is not there."""
-    try:
-        with open("/proc/self/maps", "rb") as maps:
-            count = sum(1 for _ in maps)
-        with open("/proc/self/statm") as statm:
-            resident = int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-    except (OSError, ValueError, IndexError):
-        return None
-    return count, resident
-
-
 @pytest.fixture(scope="module", autouse=True)
 def _release_compiled_programs():
-    """After a test module, drop JAX's compiled programs (``jax.clear_caches``) once this
-    process holds more than :data:`MAX_MAPPINGS` memory mappings or :data:`MAX_RESIDENT` bytes
-    (after every module where /proc is not there to tell). Every XLA CPU executable holds a few
-    memory mappings (3.3 each measured for small ones) until its cache entry goes, and the
-    suite compiles thousands: kept to the end, they approach the kernel's limit of 65,530
-    mappings per process (``vm.max_map_count``), and two full runs of the suite died late,
-    inside XLA's compile and cache write, when nothing was dropped. Below the limits the
-    programs stay, so a later module that runs the same program (a preset's step, an eager
-    operation) does not compile it again."""
+    """After each test module, drop JAX's compiled programs (``jax.clear_caches``). Every XLA
+    CPU executable holds a few memory mappings (3.3 each measured for small ones) until its
+    cache entry goes, and the suite compiles thousands: kept to the end, they approach the
+    kernel's limit of 65,530 mappings per process (``vm.max_map_count``), and two full runs of
+    the suite died late, inside XLA's compile and cache write, once this session's models
+    added their programs. A module's programs are its own, so nothing is compiled twice."""
     yield
-    usage = _mappings_and_resident()
-    if usage is None or usage[0] > MAX_MAPPINGS or usage[1] > MAX_RESIDENT:
-        jax.clear_caches()
-        gc.collect()
+    jax.clear_caches()
+    gc.collect()
 
 
 @pytest.fixture(scope="session")
