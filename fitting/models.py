@@ -291,8 +291,14 @@ def _objective(name: str, theta, data: _FitData):
     return jnp.sum(data.mask * (b - data.target) ** 2) / data.scale
 
 
-_objective_jit = jax.jit(_objective, static_argnums=0)
+#: The objective and its gradient, one program per model type and shapes: the optimiser's steps
+#: call it, and so do the choice among starts and the final value (a gradient computed there
+#: for nothing costs less than compiling the objective alone as a second program).
 _value_and_grad = jax.jit(jax.value_and_grad(_objective, argnums=1), static_argnums=0)
+
+
+def _value(name: str, theta, data: _FitData) -> float:
+    return float(_value_and_grad(name, theta, data)[0])
 
 
 def _lbfgs_stepper(name: str, data: _FitData, n: int):
@@ -395,7 +401,7 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
                         jnp.asarray(np.zeros(len(ex.names)) if ex.centred is None else ex.centred))
         theta = jnp.asarray(first(ex) if start is None else start)
         if theta.ndim == 2:  # several starts: the one of the lowest objective
-            theta = theta[int(np.nanargmin([float(_objective_jit(name, t, data)) for t in theta]))]
+            theta = theta[int(np.nanargmin([_value(name, t, data) for t in theta]))]
         init, step = _cached_program(("lbfgs", name, _fingerprint(data)),
                                      lambda: _lbfgs_stepper(name, data, theta.size))
         state = init(theta)
@@ -407,7 +413,7 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
             if float(value) < best[0]:
                 best = (float(value), theta)
             theta = new
-        final = float(_objective_jit(name, theta, data))
+        final = _value(name, theta, data)
         if math.isfinite(final) and final < best[0]:
             best = (final, theta)
         model, theta_end = make(best[1], jnp.asarray(ex.h_tip)), np.asarray(best[1])
