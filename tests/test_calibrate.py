@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -22,6 +23,8 @@ from fitting.cases import quetzal1 as q1
 from hystjax import presets
 from hystjax.cli import main
 
+ROOT = Path(__file__).resolve().parent.parent
+
 
 def _nwl_problem():
     """nwl at dt 20 s, the off-vertical envelope in quarter-orbit intervals over 6 orbits."""
@@ -36,8 +39,9 @@ def _nwl_problem():
 def test_calibration_recovers_known_rod_scale_and_residual_moment():
     """Identifiability: observations simulated with rod_moment_scale 0.7 and a residual moment
     of 0.5 A m^2 along the boom, plus 0.2 deg Gaussian noise, are fitted from (1, 0).
-    Tolerance: within 3 Gauss-Newton sigma, and the scale within 5 % (measured: 0.7104 +/-
-    0.017 and 0.574 +/- 0.19 A m^2, correlation -0.50)."""
+    Tolerance: within 3 Gauss-Newton sigma, and the scale within 5 % (measured: 0.6987 +/-
+    0.024 and 0.528 +/- 0.19 A m^2, correlation +0.55; the optimum lies 5e-8 from a kink, so the
+    sigma are those of central differences)."""
     params, config, initial, interval = _nwl_problem()
     truth = {"rod_moment_scale": 0.7, "residual_moment_x_A_m2": 0.5}
     probe = cal.Observations("off_vertical", interval, np.arange(24), np.ones((24, 1)))
@@ -59,6 +63,35 @@ def test_calibration_recovers_known_rod_scale_and_residual_moment():
     # the residuals are at the noise level (0.2 deg), not below, not far above
     assert 0.1 < res.rms < 0.3
     assert abs(res.correlation[0, 1]) < 0.9 and res.correlation[0, 0] == pytest.approx(1.0)
+
+
+@pytest.mark.slow
+def test_an_optimum_on_a_kink_takes_its_uncertainty_from_central_differences():
+    """The README's calibrate example (nwl at dt 20 s, examples/nwl-envelope.csv) ends at
+    rod_moment_scale 0.6897629935347467, 1e-12 from where a rod's field turns one step earlier
+    (at step 125 on one side): the exact derivative there is one side's, and the 1-sigma would
+    depend on the side rounding picks. Expected: the Gauss-Newton sigma of central differences
+    of the simulated envelope (step 1e-6 of the value, which straddles the kink), computed here
+    from ``predict``, whose forward and backward differences differ by over 1 % there."""
+    params, config, initial, _ = _nwl_problem()
+    obs = cal.read_observations(ROOT / "examples" / "nwl-envelope.csv")
+    setup = cal.make_setup(config, obs, sample_s=60.0)
+    x = 0.6897629935347467
+    f = jax.jit(lambda v: cal.predict({"rod_moment_scale": v}, params, initial, setup, obs.segment))
+    step = 1e-6 * x
+    below, at, above = (np.asarray(f(v)).ravel() for v in (x - step, x, x + step))
+    forward, backward = (above - at) / step, (at - below) / step
+    assert np.max(np.abs(forward - backward)) > 0.01 * np.max(np.abs(forward))  # the kink
+    central = 0.5 * (forward + backward)
+    r = (at - obs.values.ravel()) / obs.sigma.ravel()
+    expected = math.sqrt(np.sum(r**2) / (r.size - 1) / np.sum((central / obs.sigma.ravel())**2))
+
+    spec = cal.parameter(params, "rod_moment_scale", initial=x)
+    res = cal.calibrate(params, config, initial, obs, [spec], adam_steps=0, lbfgs_steps=0,
+                        sample_s=60.0)
+    assert res.values["rod_moment_scale"] == x
+    assert res.sigma["rod_moment_scale"] == pytest.approx(expected, rel=1e-6)
+    assert any("has a kink at the optimum" in note for note in res.notes), res.notes
 
 
 @pytest.mark.slow
@@ -345,9 +378,8 @@ def test_example_observations_are_what_the_tool_makes(tmp_path, monkeypatch):
     output for the embedded table: the simulator at the known rod_moment_scale 0.7 plus the
     seeded noise; regenerate it when the table changes."""
     import importlib.util
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parent.parent
+    root = ROOT
     spec = importlib.util.spec_from_file_location("make_obs", root / "tools" / "make_example_observations.py")
     tool = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tool)

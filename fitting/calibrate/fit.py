@@ -30,6 +30,18 @@ diag(1 / sigma^2), covariance = (J^T W J)^-1 chi^2 / (m - n) (the residual varia
 from it. A near-singular J^T W J (parameters that the observable cannot tell apart) is reported
 as infinite sigma with a note. ``rod_moment_scale`` and ``flux_stretch`` change the simulation
 identically; fitting both is refused.
+
+The envelope is a piecewise-smooth function of the parameters: it has a kink wherever an event
+(a rod's field turning, an interval's largest sample moving to the next one) moves from one
+step to another, and a least-squares optimum is drawn to kinks (the steep side holds it). There
+the exact derivative is one side's, and so would be the uncertainty. With AD derivatives the
+Jacobian at the optimum is therefore checked against central differences with a step of
+:data:`CENTRAL_STEP` in the free coordinates (2n more calls of the residual program); where they
+differ by more than :data:`KINK_TOLERANCE` (relative to the largest entry), the uncertainty uses
+the central differences, the mean slope across the kink, and a note gives the one-sided figure
+too. Measured on nwl (tests/test_calibrate.py): the README's example ends 1e-12 from a kink
+(one-sided and central entries differ by up to 11 %), the two-parameter recovery test 5e-8 from
+one (slopes 1.03 and 10.2 deg on either side in one interval).
 """
 
 from __future__ import annotations
@@ -57,6 +69,14 @@ from .._programs import _cached_program, _fingerprint
 from .model import make_setup, predict
 from .observations import Observations
 from .parameters import PARAMETERS, Parameter
+
+#: Step of the central differences that check the AD Jacobian at the optimum, free coordinates
+#: (for a scale, a relative change of 1e-6).
+CENTRAL_STEP = 1e-6
+#: Largest difference between the AD Jacobian and the central differences, relative to the
+#: largest entry, taken as agreement. Smooth problems agree to about 1e-7 at that step (measured
+#: on nwl); the kink of the README's calibrate example differs by 11 %.
+KINK_TOLERANCE = 1e-3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -198,6 +218,36 @@ def load_result(path: str | os.PathLike, inputs: Mapping | None = None) -> Calib
 def _json_normal(tree):
     """``tree`` as JSON reads it back (tuples as lists, numpy arrays as lists of numbers)."""
     return json.loads(json.dumps(tree, default=lambda o: o.tolist() if hasattr(o, "tolist") else float(o)))
+
+
+def _gauss_newton(jac, res, wv, names):
+    """1-sigma (dict), correlation (n, n) and a note ("" or why the uncertainty is infinite) of
+    the weighted least-squares fit with Jacobian ``jac`` (m, n) in physical units, residuals
+    ``res`` (m,) and weights ``wv`` = 1 / sigma_obs (m,): covariance (J^T W J)^-1 chi^2 / (m - n)."""
+    n, m = len(names), len(res)
+    sigma = {nm: math.inf for nm in names}
+    corr = np.full((n, n), np.nan)
+    if m <= n:
+        return sigma, corr, ""
+    jw = jac * wv[:, None]
+    info = jw.T @ jw
+    evals = np.linalg.eigvalsh(info) if n else np.zeros(0)
+    if not (evals.size and evals[0] > 1e-12 * max(evals[-1], 1e-300)):
+        return sigma, corr, ("J^T J is singular at the optimum: the observations cannot tell "
+                             "these parameters apart (uncertainty infinite)")
+    cov = np.linalg.inv(info) * float(np.sum((res * wv) ** 2)) / (m - n)
+    sd = np.sqrt(np.diag(cov))
+    return {nm: float(sd[i]) for i, nm in enumerate(names)}, cov / np.outer(sd, sd), ""
+
+
+def _central_differences(residuals, u, step: float) -> np.ndarray:
+    """(m, n) central differences of ``residuals`` (free coordinates u (n,) -> (m,)) at ``u``."""
+    columns = []
+    for i in range(len(u)):
+        e = np.zeros(len(u))
+        e[i] = step
+        columns.append((np.asarray(residuals(u + e)) - np.asarray(residuals(u - e))) / (2 * step))
+    return np.stack(columns, axis=1)
 
 
 def _halton(count: int, dims: int) -> np.ndarray:
@@ -476,28 +526,34 @@ def calibrate(
     w_flat = np.asarray(w_j).ravel()
     pred = np.where(mask.ravel(), r_w / np.where(w_flat > 0, w_flat, 1.0) + np.asarray(obs_j).ravel(), np.nan)
     pred = pred.reshape(observed.shape)
-    jac = jac_u / np.where(w_flat > 0, w_flat, 1.0)[:, None] / du[None, :]
     flat_mask = mask.ravel()
-    jac = jac[flat_mask]
     res = (pred - np.where(mask, observed, 0.0)).ravel()[flat_mask]
     wv = (1.0 / np.where(mask, sig, 1.0)).ravel()[flat_mask]
     dof = m - n
-    chi2 = float(np.sum((res * wv) ** 2))
-    jw = jac * wv[:, None]
-    info = jw.T @ jw
-    evals = np.linalg.eigvalsh(info) if n else np.zeros(0)
-    sigma = {nm: math.inf for nm in names}
-    corr = np.full((n, n), np.nan)
+
+    def physical(jac_free):  # d predicted / d value over the observed entries
+        return (jac_free / np.where(w_flat > 0, w_flat, 1.0)[:, None] / du[None, :])[flat_mask]
+
+    jac = physical(jac_u)
+    sigma, corr, why = _gauss_newton(jac, res, wv, names)
+    if derivative in ("forward", "reverse") and n and dof > 0:
+        jac_c = _central_differences(lambda u: rj(u)[0], u_best, CENTRAL_STEP)
+        gap = float(np.max(np.abs(jac_c - jac_u)) / max(float(np.max(np.abs(jac_c))), 1e-300))
+        if gap > KINK_TOLERANCE:
+            ad_sigma = sigma
+            jac = physical(jac_c)
+            sigma, corr, why = _gauss_newton(jac, res, wv, names)
+            notes.append(
+                f"the envelope has a kink at the optimum (within {CENTRAL_STEP:g} of it in the "
+                "free coordinates an event, such as a rod's field turning, moves to another "
+                f"step): its {derivative}-mode Jacobian and central differences differ by up to "
+                f"{100 * gap:.2g} % of the largest entry; the uncertainty uses the central "
+                "differences (with the one-sided Jacobian: "
+                + ", ".join(f"{nm} {ad_sigma[nm]:.4g}" for nm in names) + ")")
     if dof <= 0:
         notes.append(f"{m} observed values for {n} parameters: no degrees of freedom left for an uncertainty")
-    elif evals.size and evals[0] > 1e-12 * max(evals[-1], 1e-300):
-        cov = np.linalg.inv(info) * chi2 / dof
-        sd = np.sqrt(np.diag(cov))
-        sigma = {nm: float(sd[i]) for i, nm in enumerate(names)}
-        corr = cov / np.outer(sd, sd)
-    else:
-        notes.append("J^T J is singular at the optimum: the observations cannot tell these "
-                     "parameters apart (uncertainty infinite)")
+    elif why:
+        notes.append(why)
     return CalibrationResult(
         names=names,
         values={nm: float(x_best[i]) for i, nm in enumerate(names)},
