@@ -373,6 +373,7 @@ def test_calibrate_writes_apart_from_simulate_by_default():
     assert fit.out == "calibration" and fit.out != sim.out
 
 
+@pytest.mark.slow
 def test_example_observations_are_what_the_tool_makes(tmp_path, monkeypatch):
     """examples/nwl-envelope.csv (the README's OBS.csv) is tools/make_example_observations.py's
     output for the embedded table: the simulator at the known rod_moment_scale 0.7 plus the

@@ -140,6 +140,7 @@ def test_trace_in_si_units(tmp_path, capsys, table, files):
     assert np.max(np.abs(b_t)) < 1.0  # tesla, not gauss
 
 
+@pytest.mark.slow
 def test_initial_direction(tmp_path, capsys, table, files):
     """On a field starting at 0.0, --initial-direction up starts on the ascending major branch
     (curve 1 at X = H + H_tip) and down on the descending one (its mirror image)."""
@@ -165,6 +166,7 @@ def test_initial_direction(tmp_path, capsys, table, files):
     np.testing.assert_array_equal(parse_output(out)[1], results["up"][1])
 
 
+@pytest.mark.slow
 def test_capacity_is_passed_through(tmp_path, capsys, table, files):
     field = write_field(tmp_path / "nested.csv", NESTED_OE)
     code, out, err = run_main(["trace", files["cgs"], field, "--capacity", "4"], capsys)
@@ -197,6 +199,7 @@ def test_plot_writes_a_png(tmp_path, capsys, files):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["field.csv", "loop.png", "out.csv"]
 
 
+@pytest.mark.slow
 def test_console_script_end_to_end(tmp_path, table, files):
     script = Path(sys.executable).parent / "hystjax"
     if not script.exists():
@@ -340,6 +343,7 @@ def test_bad_input_gives_one_line_error(tmp_path, capsys, files, case_id, make, 
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # no output was written
 
 
+@pytest.mark.slow
 def test_bad_input_via_subprocess(tmp_path, files):
     """`python -m hystjax.cli` with a non-numeric field value and with a missing curves file."""
     env = dict(os.environ, JAX_PLATFORMS="cpu")

@@ -11,6 +11,7 @@ def test_notebook_is_nbformat_4():
     notebook_runner.assert_nbformat_4("design.ipynb")
 
 
+@pytest.mark.slow
 def test_notebook_runs_and_sizes_the_hardware(tmp_path, monkeypatch):
     namespace = notebook_runner.run("design.ipynb", tmp_path, monkeypatch)
     assert namespace["SMALL"] is True

@@ -74,6 +74,7 @@ def test_the_dipole_moment_changes_rate_at_the_igrf_epoch_it_crosses():
     assert float(jnp.max(jnp.abs(before - after))) > 1e-3 * float(jnp.max(jnp.abs(before)))
 
 
+@pytest.mark.slow
 def test_planned_environment_gradients_match_the_long_way():
     """d(field, position)/d(epoch, inclination, mean anomaly) through the plan equals the
     long way's, so calibration through the plan sees the same sensitivities."""
@@ -135,6 +136,7 @@ def _nwl(**over):
     return params, config, simulator.initial_state(params, config, **initial)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rod_update", ["stage", "report"])
 def test_advance_is_repeated_steps(rod_update):
     """A block of 40 steps computed as one vectorised environment and a scan is the same run as
@@ -152,6 +154,7 @@ def test_advance_is_repeated_steps(rod_update):
     np.testing.assert_array_equal(block.rods.depth, s.rods.depth)
 
 
+@pytest.mark.slow
 def test_a_shared_start_time_gives_each_member_its_own_run():
     """vmapped simulate with the members' common start time passed outside the state (one
     environment for all) equals the run that reads each member's own time."""

@@ -162,6 +162,7 @@ def nwl_short():
     return params, dataclasses.replace(config, dt=20.0, steps_per_save=5), initial
 
 
+@pytest.mark.slow
 def test_an_axial_dipole_flies_the_same_with_the_earth_held(nwl_short):
     """The axial dipole is symmetric about the rotation axis, so the Earth's turning changes
     nothing the satellite feels: the same trajectory to rounding, rods included."""
@@ -218,6 +219,7 @@ def test_an_inertial_initial_state(nwl_short):
         simulator.initial_state(params, config, rates_orbital=w, rates_inertial=w)
 
 
+@pytest.mark.slow
 def test_the_outputs_carry_the_quaternion_position_and_velocity(nwl_short):
     params, config, initial = nwl_short
     cfg = dataclasses.replace(config, steps_per_save=1)

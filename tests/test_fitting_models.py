@@ -88,6 +88,7 @@ def test_on_a_jiles_atherton_rod_the_jiles_atherton_fit_predicts_best():
     assert scores["jiles-atherton"] < 1e-3
 
 
+@pytest.mark.slow
 def test_on_a_jiles_atherton_rod_a_preisach_fit_predicts_random_histories_within_3_percent():
     """The Preisach table fitted to another family's curves (a Jiles-Atherton rod's major loop
     and four reversal curves), judged on 10 random histories it never saw, traced by the
@@ -114,6 +115,7 @@ def test_on_a_jiles_atherton_rod_a_preisach_fit_predicts_random_histories_within
     assert fit.rms_g < 0.005 * b_tip  # the curves it was fitted to: within the grid's error
 
 
+@pytest.mark.slow
 def test_the_preisach_design_is_the_traced_linear_map():
     """fitting.everett's design (a Jacobian of the experiments' traced B, taken once) predicts
     the traced B of any table: B(theta) = offset + jac theta. The experiments' lead-ins turn at
@@ -133,6 +135,7 @@ def test_the_preisach_design_is_the_traced_linear_map():
         np.testing.assert_allclose(b, d.offset + d.jac @ theta, atol=1e-9 * np.max(np.abs(b)))
 
 
+@pytest.mark.slow
 def test_fit_command_writes_a_preisach_model_file(tmp_path, capsys):
     out = tmp_path / "preisach.json"
     assert main(["fit", SURROGATE, "--demag", "1.5e-5", "--model", "preisach",

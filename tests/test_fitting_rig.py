@@ -58,6 +58,7 @@ def test_round_trip_predicts_a_smaller_loop_of_the_known_rod():
         rig.predict_loop(table, _loop(model, 4.5))
 
 
+@pytest.mark.slow
 def test_rod_models_fitted_to_rig_loops_predict_a_loop_left_out():
     """Every rod model fitted to steady loops (fitting.models.fit_rig_model) of the known rod at
     3.9 and 2.0 Oe, each loop left out in turn and traced from the other: the Preisach table,

@@ -54,6 +54,7 @@ def test_rod_response_with_demag_satisfies_eq_1_and_return_point_memory():
     assert np.all(slope > 0) and np.all(slope < 1.0 / d_m)
 
 
+@pytest.mark.slow
 def test_pipeline_table_predicts_held_out_histories(loops):
     """The stated errors: the surrogate pipeline table (monotonic, D_M = 1.5e-5) on held-out
     histories of the known model's rod response -- measured (full set,

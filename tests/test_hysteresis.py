@@ -330,6 +330,7 @@ def test_peek_commits_nothing(curves):
 # jit, vmap, grad
 
 
+@pytest.mark.slow
 def test_vmap_equals_loop(curves):
     rng = np.random.default_rng(6)
     batch = 0.6 * np.tanh(np.cumsum(rng.normal(0, 0.05, (16, 300)), axis=1))
@@ -404,6 +405,7 @@ def test_rods_updated_together_follow_each_rod_alone(curves):
     assert int(final.overflow_count.sum()) > 0 and int(final.beyond_tip_count.sum()) > 0
 
 
+@pytest.mark.slow
 def test_rods_branching_gradient_equals_the_full_path(curves):
     """Reverse mode through the lax.cond of update_rods equals reverse mode through the full path
     alone (table and fields), to rounding."""
@@ -471,6 +473,7 @@ def test_grad_matches_finite_differences(curves):
         assert float(grad_h[i]) != 0.0
 
 
+@pytest.mark.slow
 def test_forward_mode_equals_reverse_mode(curves):
     h, target = _loss_setup(1500)
     direction = jax.tree_util.tree_map(lambda x: jnp.ones_like(x) * 1e-3, curves)
@@ -480,6 +483,7 @@ def test_forward_mode_equals_reverse_mode(curves):
     assert float(jvp) == pytest.approx(float(dot), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_vmap_of_grad_equals_grad_of_each(curves):
     h, target = _loss_setup(500)
     scales = jnp.array([0.8, 1.0, 1.2])
@@ -540,6 +544,7 @@ def test_zero_initial_increment_is_descending(curves):
     assert int(up.depth) == 3 and int(up.direction) == 1
 
 
+@pytest.mark.slow
 def test_a_repeated_trace_runs_the_program_compiled_the_first_time(curves):
     """``trace`` is jitted: another history of the same length (and the same model kind) adds
     no program, and the result equals the trace of the bare function, which compiles its scan

@@ -33,6 +33,7 @@ def _sample(params, config, state):
     return {"omega": state.omega, "t": state.t, "b": state.rods.b}
 
 
+@pytest.mark.slow
 def test_stack_keeps_every_sample_of_every_block(p):
     plan = integrate.Plan(3, 4, "block")
     final, out, _ = jax.jit(lambda s: integrate.run(p.params, p.config, s, plan, _sample,
@@ -47,6 +48,7 @@ def test_stack_keeps_every_sample_of_every_block(p):
     np.testing.assert_allclose(final.omega, ref_final.omega, rtol=1e-12, atol=1e-18)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("checkpoint", ["none", "two-level"])
 def test_a_run_continued_from_its_accumulator_equals_one_run(checkpoint, p):
     """Two runs of 2 segments, the second starting from the first's state, accumulator and
@@ -68,6 +70,7 @@ def test_a_run_continued_from_its_accumulator_equals_one_run(checkpoint, p):
     np.testing.assert_allclose(final2.omega, final.omega, rtol=1e-13, atol=1e-18)
 
 
+@pytest.mark.slow
 def test_segment_reductions_are_numpys_of_the_stacked_samples(p):
     whole = integrate.Plan(4, 5, "block")
 
@@ -81,6 +84,7 @@ def test_segment_reductions_are_numpys_of_the_stacked_samples(p):
     np.testing.assert_allclose(mean["b"], np.mean(np.asarray(every["b"]), axis=1), rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_num_valid_stops_the_run_after_that_many_steps(p):
     plan = integrate.Plan(2, 5, "block")  # 30 steps
     final, out, _ = jax.jit(lambda s: integrate.run(p.params, p.config, s, plan, _sample,

@@ -119,6 +119,7 @@ def test_two_level_memory_grows_like_sqrt_of_steps():
     assert temp[1_000_000, "two-level"] < 0.05 * temp[1_000_000, "block"]
 
 
+@pytest.mark.slow
 def test_plan_and_driver_reject_bad_settings():
     with pytest.raises(ValueError, match="num_segments"):
         longrun.Plan(0, 3)

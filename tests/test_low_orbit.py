@@ -121,6 +121,7 @@ def test_the_air_holds_the_long_axis_at_200_km_and_the_magnet_wins_at_400_km():
     assert rms[400.0]["aerodynamic"] < rms[400.0]["magnetic"], rms[400.0]
 
 
+@pytest.mark.slow
 def test_the_command_judges_low3u_by_its_ram_angle_and_plots_its_torques(tmp_path, capsys):
     out = tmp_path / "o"
     rc = main(["simulate", "--preset", "low3u", "--orbits", "0.05", "--out", str(out), "--no-progress"])

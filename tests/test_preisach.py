@@ -164,6 +164,7 @@ def test_gradients_match_finite_differences():
         assert float(jnp.sum(grads[i] * tangent)) == pytest.approx(fd, rel=1e-5), name
 
 
+@pytest.mark.slow
 def test_batched_rods_agree_with_and_without_the_common_case():
     """Rods stacked along an axis, stepped through the branch cache and the common case (one
     ``lax.cond``) and through the full step alone, give the same B as one rod at a time."""
@@ -187,6 +188,7 @@ def test_batched_rods_agree_with_and_without_the_common_case():
         np.testing.assert_allclose(peeked, b, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_batched_histories_that_turn_on_grid_nodes_trace_as_alone():
     """Histories that reverse exactly at grid nodes (and in between), traced in one vmapped
     program and one at a time, agree to rounding, values and forward-mode tangents (a node

@@ -406,6 +406,7 @@ def test_stage_variant_converges_faster_than_report(report_errors):
     assert _slope(CONV_DTS, err) >= 1.5
 
 
+@pytest.mark.slow
 def test_stage_step_jit_equals_eager():
     """The minimal reproduction of the jit bug described at the top of the file: one 'stage'
     step, jitted and eager, from the same state."""
@@ -472,6 +473,7 @@ SHARED_CONFIG = dataclasses.replace(_nwl_build()[1], dt=20.0, steps_per_save=30)
 SHARED_SAVES = 40
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("branching", [True, False])
 def test_vmap_over_initial_conditions_equals_loop(branching):
     """A vmapped batch equals each run alone, with the rods' short path taken by a select per
@@ -504,6 +506,7 @@ def test_vmap_over_initial_conditions_equals_loop(branching):
     assert np.min(np.abs(np.diff(np.asarray(batched_final.omega[:, 1])))) > 1e-7
 
 
+@pytest.mark.slow
 def test_num_valid_stops_the_run_after_that_many_steps():
     """simulate(..., num_valid=n) is the run of n steps: the final state is that of n single
     steps; the save of the block that is cut short, and every later one, is the state after step
@@ -553,6 +556,7 @@ def test_igrf_field_differs_from_the_dipole_and_changes_the_motion():
 # 8. health
 
 
+@pytest.mark.slow
 def test_health_catches_a_step_far_too_large_for_a_tumble():
     params, config, initial, _ = presets.build(presets.get("quetzal1"))  # 25 deg/s on each axis
     config = dataclasses.replace(config, dt=200.0, steps_per_save=5)
@@ -564,6 +568,7 @@ def test_health_catches_a_step_far_too_large_for_a_tumble():
         raise_health(h)
 
 
+@pytest.mark.slow
 def test_health_warns_on_stack_overflow():
     params, _, initial, _ = _nwl_build()
     tiny = dataclasses.replace(SHARED_CONFIG, capacity=4)

@@ -81,6 +81,7 @@ def test_the_shadow_fraction_has_finite_gradients_that_match_differences():
         assert np.isfinite(g) and g == pytest.approx(fd, rel=1e-4, abs=1e-6), angle
 
 
+@pytest.mark.slow
 def test_the_outputs_carry_the_sun_and_the_shadow(nwl):
     """Along an orbit the satellite passes through the Earth's shadow: the shadow fraction
     is 0 exactly where the Sun's direction points into the Earth, and the Sun's body-axes

@@ -120,6 +120,7 @@ def test_bad_vary_specs_give_one_line_errors_naming_field_and_value(items, words
 # draws
 
 
+@pytest.mark.slow
 def test_draws_depend_only_on_seed_member_and_field():
     s = spec(n=600, vary={**VARY, "epoch_offset_days": "uniform(0, 365)"})
     whole = sweep.draw(s, np.arange(600))
@@ -280,6 +281,7 @@ def test_results_do_not_depend_on_chunk_size_or_resume(reference, tmp_path):
     assert_same(sweep.load_sweep(out).members, resumed.members, exact=True)
 
 
+@pytest.mark.slow
 def test_same_seed_same_numbers_other_seed_other_numbers(reference):
     again = sweep.run_sweep(spec(), progress=False)
     assert_same(again.members, reference.members, exact=True)
@@ -444,6 +446,7 @@ def sweep_argv(out, *extra, seed=3):
     ]
 
 
+@pytest.mark.slow
 def test_cli_writes_the_files_and_refuses_a_mismatched_resume(reference, tmp_path, capsys):
     out = tmp_path / "cli"
     code, _, err = run_main(sweep_argv(out), capsys)
@@ -565,6 +568,7 @@ def test_fractional_orbits_keep_the_envelopes_of_the_whole_orbits(reference, fra
     assert '"orbits": 3,' in json.dumps(spec(orbits=3.0).manifest_key())
 
 
+@pytest.mark.slow
 def test_settling_is_found_in_the_partial_last_orbit():
     # member 0: released at rest 15 deg off the vertical in pitch. Its largest off-vertical
     # angle over one orbit, at best, is 19.2 deg for the orbits ending by t = 2 orbits and
@@ -628,6 +632,7 @@ def test_cli_accepts_fractional_orbits_and_writes_the_provenance(fractional, tmp
     assert sweep.load_sweep(out).summary["provenance"] == summary["provenance"]
 
 
+@pytest.mark.slow
 def test_cli_sweeps_rods_of_a_model_file_and_names_it(reference, tmp_path, capsys):
     """--curves FILE: every member's rods are that file's model (a Preisach table at the nwl
     table's scale); the provenance names the file and the model, and the numbers are not the
