@@ -24,6 +24,7 @@ _QUATERNION = ("s", "x", "y", "z")  # scalar first
 
 _chunk_runner = jax.jit(simulator.simulate, static_argnames=("config", "num_saves"))
 _observe = jax.jit(simulator.observe, static_argnums=1)
+_initial_state = jax.jit(simulator.initial_state, static_argnums=1)
 
 
 def _layout(shapes: dict) -> list[tuple[str, str, str, int | None]]:
@@ -52,11 +53,19 @@ def columns_of(obs: dict) -> list[tuple[str, str, np.ndarray]]:
             for col, unit, name, i in layout]
 
 
-def column_count(params: SimParams, config: SimConfig) -> int:
-    """The number of columns of ``trajectory.csv`` for these parameters (shapes only; nothing is
-    computed)."""
-    state = jax.eval_shape(lambda p: simulator.initial_state(p, config), params)
-    shapes = jax.eval_shape(lambda p, s: simulator.observe(p, config, s), params, state)
+def start(params: SimParams, config: SimConfig, **initial) -> SimState:
+    """The state at t = 0: :func:`hystjax.simulator.initial_state` (angles in rad, rates in
+    rad/s), jitted once for the process, so that :func:`column_count` and this call trace it
+    once between them."""
+    return _initial_state(params, config, **initial)
+
+
+def column_count(params: SimParams, config: SimConfig, **initial) -> int:
+    """The number of columns of ``trajectory.csv`` for these parameters and initial conditions
+    (keyword arguments of :func:`start`); shapes only, nothing is computed. It traces the same
+    jitted functions that :func:`start` and :func:`run` call, which then reuse the traces."""
+    state = jax.eval_shape(_initial_state, params, config, **initial)
+    shapes = jax.eval_shape(_observe, params, config, state)
     return len(_layout({name: shapes[name].shape for name in OUTPUT_UNITS}))
 
 

@@ -88,6 +88,6 @@ def _enable_compilation_cache(jax) -> None:
         path = os.path.join(base, "hystjax", "jax")
         os.makedirs(path, exist_ok=True)
         jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     except OSError:
         pass  # a read-only home: run without the cache

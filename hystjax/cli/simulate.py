@@ -67,12 +67,9 @@ def run(args) -> int:
     import time
     import warnings
 
-    import jax
-
     from .. import __version__, presets, run
     from ..modelfile import read_model_file
     from ..plots import plot_attitude, plot_envelope, plot_ram, plot_rates, plot_rods, plot_torques
-    from ..simulator import initial_state
 
     if args.preset not in presets.PRESETS:
         return fail(f"--preset {args.preset!r}: unknown; choose one of {', '.join(presets.PRESETS)}")
@@ -109,7 +106,7 @@ def run(args) -> int:
                     f"{period / MIN_STEPS_PER_ORBIT:.0f} s)")
     num_steps = run.steps_for(run_cfg["orbits"], period, config.dt)
     rows = math.ceil(num_steps / config.steps_per_save) + 1
-    columns = run.column_count(params, config)
+    columns = run.column_count(params, config, **initial)
     csv_bytes = rows * (16 * columns + 1)
     eta_s = num_steps / ESTIMATE_STEPS_PER_S
     plan = (f"{run_cfg['orbits']:g} orbits = {num_steps} steps of {config.dt:g} s, "
@@ -154,7 +151,7 @@ def run(args) -> int:
     previous = signal.signal(signal.SIGTERM, on_sigterm)
     try:
         t0 = time.perf_counter()
-        state0 = jax.jit(initial_state, static_argnums=1)(params, config, **initial)
+        state0 = run.start(params, config, **initial)
         final, obs = run.run(params, config, state0, num_steps, progress=not args.no_progress,
                              csv_path=out / "trajectory.csv", comments=provenance)
     except run.RunInterrupted as stop:
