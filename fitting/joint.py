@@ -657,7 +657,7 @@ def joint_fit(
     stages = ("adam",) if steps else ()
     if lbfgs_steps:
         flat = best[1]
-        lbfgs_init, lbfgs_step = lbfgs_stepper(HostObjective(loss_and_grad, flat.size).fn)
+        lbfgs_init, lbfgs_step = lbfgs_stepper(HostObjective(loss_and_grad, flat.size))
         state = lbfgs_init(flat)
         for _ in range(int(lbfgs_steps)):
             new, state, value = lbfgs_step(flat, state)

@@ -307,7 +307,7 @@ def _lbfgs_stepper(name: str, data: _FitData, n: int):
     value-and-gradient program of this model type and these shapes (:data:`_value_and_grad`,
     shared by every fold) through :class:`fitting._optim.HostObjective`."""
     objective = HostObjective(lambda theta: _value_and_grad(name, jnp.asarray(theta), data), n)
-    return lbfgs_stepper(objective.fn)
+    return lbfgs_stepper(objective)
 
 
 def _major(ex: Experiments) -> tuple[np.ndarray, np.ndarray]:

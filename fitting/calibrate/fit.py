@@ -485,7 +485,7 @@ def calibrate(
             if math.isfinite(v) and v < best[0]:
                 best = (float(v), u.copy())
             u = best[1].copy()
-            lbfgs_init, lbfgs_step = lbfgs_stepper(objective.fn)
+            lbfgs_init, lbfgs_step = lbfgs_stepper(objective)
             st = lbfgs_init(jnp.asarray(u))
             x = jnp.asarray(u)
             previous = math.inf
