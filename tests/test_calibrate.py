@@ -380,14 +380,13 @@ def test_example_observations_are_what_the_tool_makes(tmp_path, monkeypatch):
     seeded noise; regenerate it when the table changes."""
     import importlib.util
 
-    root = ROOT
-    spec = importlib.util.spec_from_file_location("make_obs", root / "tools" / "make_example_observations.py")
+    spec = importlib.util.spec_from_file_location("make_obs", ROOT / "tools" / "make_example_observations.py")
     tool = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tool)
     monkeypatch.setattr(tool, "PATH", str(tmp_path / "obs.csv"))
     tool.main()
     fresh = cal.read_observations(tmp_path / "obs.csv")
-    shipped = cal.read_observations(root / "examples" / "nwl-envelope.csv")
+    shipped = cal.read_observations(ROOT / "examples" / "nwl-envelope.csv")
     np.testing.assert_allclose(shipped.values, fresh.values, rtol=1e-9)
     assert shipped.interval_s == fresh.interval_s and shipped.quantity == "off_vertical"
-    assert "Known answer: rod_moment_scale = 0.7" in (root / "examples" / "nwl-envelope.csv").read_text()
+    assert "Known answer: rod_moment_scale = 0.7" in (ROOT / "examples" / "nwl-envelope.csv").read_text()

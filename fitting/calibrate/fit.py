@@ -36,10 +36,12 @@ The envelope is a piecewise-smooth function of the parameters: it has a kink whe
 step to another, and a least-squares optimum is drawn to kinks (the steep side holds it). There
 the exact derivative is one side's, and so would be the uncertainty. With AD derivatives the
 Jacobian at the optimum is therefore checked against central differences with a step of
-:data:`CENTRAL_STEP` in the free coordinates (2n more calls of the residual program); where they
-differ by more than :data:`KINK_TOLERANCE` (relative to the largest entry), the uncertainty uses
-the central differences, the mean slope across the kink, and a note gives the one-sided figure
-too. Measured on nwl (tests/test_calibrate.py): the README's example ends 1e-12 from a kink
+:data:`CENTRAL_STEP` in the free coordinates: 2n more calls of the residual-and-Jacobian program
+the fit compiled already (its Jacobians there go unused; a residual-only program would be one
+more compile, which costs more than those calls for the few parameters a calibration has);
+where they differ by more than :data:`KINK_TOLERANCE` (relative to the largest entry), the
+uncertainty uses the central differences, the mean slope across the kink, and a note gives the
+one-sided figure too. Measured on nwl (tests/test_calibrate.py): the README's example ends 1e-12 from a kink
 (one-sided and central entries differ by up to 11 %), the two-parameter recovery test 5e-8 from
 one (slopes 1.03 and 10.2 deg on either side in one interval).
 """
