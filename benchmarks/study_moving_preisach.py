@@ -18,7 +18,10 @@ The branches fit equally well for every alpha (the table absorbs it), so they ca
 A measured steady symmetric loop can: ``--train`` gives its amplitude (a fraction of the tip;
 it is not among the amplitudes judged). Each alpha of the grid is fitted to the branches, the
 training loop's area error is printed beside the held-out figures, and the alpha of the
-smallest training error is named.
+smallest training error is named. Last, ``fitting.models.fit_model`` is given the training
+loop as a ``cycle`` branch and chooses alpha itself (its rule: the steady loops the
+branches' table predicts, nearest the measured ones, then the table refitted to everything);
+its figures are printed on the same held-out loops and histories.
 """
 
 from __future__ import annotations
@@ -96,7 +99,20 @@ def main(argv=None) -> int:
               f"training loop {areas[0]:.3f}; random {100 * rms:.2f} %; judged "
               + ", ".join(f"{r:.3f}" for r in areas[1:]))
     best = min(rows)[1]
-    print(f"alpha chosen by the training loop alone: {best:.3g} Oe/G")
+    print(f"alpha chosen by the training loop's area alone: {best:.3g} Oe/G")
+
+    train = cycles[0][np.argmin(cycles[0]):].tolist() + cycles[0][:np.argmin(cycles[0])].tolist()
+    given = models.replay(truth, [readers.Branch(a, k, h, np.zeros_like(h)) for a, k, h, _ in measured]
+                          + [readers.Branch("cycle", "cycle", np.asarray(train), np.zeros(len(train)))])
+    t0 = time.perf_counter()
+    fit = models.fit_model("preisach", given)
+    took = time.perf_counter() - t0
+    rms = np.sqrt(np.mean((study._traced(fit.model, np.stack(paths)) - b_true) ** 2)) / b_tip
+    areas = [_steady_loop_area(t, c) / a for t, c, a in
+             zip(study._traced(fit.model, drives), cycles, true_areas, strict=True)]
+    print(f"fit_model with the training loop as a cycle (fit {took:.0f} s): alpha "
+          f"{fit.mean_field:.3g} Oe/G; training loop {areas[0]:.3f}; random {100 * rms:.2f} %; "
+          "judged " + ", ".join(f"{r:.3f}" for r in areas[1:]))
     return 0
 
 

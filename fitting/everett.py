@@ -129,6 +129,18 @@ def _linearised(traced, m, fields, direction, h_t):
     return jax.jacfwd(b_of)(theta0), b_of(theta0)
 
 
+_PENALTIES: dict = {}
+
+
+def _penalty(nodes: int, m: np.ndarray) -> np.ndarray:
+    """The smoothness rows of the unknowns ``m``, :func:`smoothness` @ m, kept by the table's
+    size and unknown count (the map :func:`unknowns` makes for them)."""
+    key = (nodes, m.shape[1])
+    if key not in _PENALTIES:
+        _PENALTIES[key] = smoothness(nodes) @ m
+    return _PENALTIES[key]
+
+
 def solve(d: Design, measured, weight, b_tip: float, *, smoothing: float = SMOOTHING) -> Preisach:
     """The Preisach model (no demagnetisation) whose traced B best fits ``measured`` (E, L; G)
     with the sample weights ``weight`` (E, L; 0: not fitted), residuals and penalty over
@@ -138,7 +150,7 @@ def solve(d: Design, measured, weight, b_tip: float, *, smoothing: float = SMOOT
     root_w = np.sqrt(w[keep] / float(np.sum(w[keep])))
     rows = root_w[:, None] * d.jac[keep]
     rhs = root_w * (np.asarray(measured, dtype=float).ravel()[keep] - d.offset[keep])
-    reg = smoothness(d.nodes) @ d.m
+    reg = _penalty(d.nodes, d.m)
     reg = reg * np.sqrt(smoothing / reg.shape[0])
     a = np.vstack([rows, reg]) / b_tip
     y = np.concatenate([rhs, np.zeros(reg.shape[0])]) / b_tip

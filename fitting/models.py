@@ -7,14 +7,19 @@ Each measured branch is an experiment a history-dependent model can replay:
 * ``major-descending``: on its major loop at the first field (+tip), falling;
 * ``ascending``: from the major loop's positive tip down to the branch's first field, then up
   along it (a first-order reversal curve);
-* ``descending``: from the negative tip up to the branch's first field, then down along it.
+* ``descending``: from the negative tip up to the branch's first field, then down along it;
+* ``cycle``: a steady loop: from the major loop at the cycle's smallest field, rising, the cycle
+  :data:`CYCLE_REPEATS` times over, the last compared less its mean (a steady loop's level
+  depends on the history before it, which a loop measurement does not record; a symmetric
+  material's steady symmetric loop is centred on zero).
 
 Every model starts where :func:`hystjax.rodmodel.init` puts it (the GE table, Preisach and
 Jiles-Atherton on their major loop of the data's tip; Flatley-Henretty on its limiting loop)
 and is compared with the data at the branch's own samples. The GE table comes from the report's
 pipeline (:func:`fitting.workflow.fit_loops`, which uses the major ascending branch and the
 ascending curves); the Preisach table from one regularised linear least-squares solve over
-every branch given (:mod:`fitting.everett`: its traced B is linear in the table); the other
+every branch given (:mod:`fitting.everett`: its traced B is linear in the table), with a mean
+field chosen from the cycles when cycles are given (:func:`fit_model`); the other
 models are fitted by L-BFGS on the mean squared traced error of every branch given, with their
 parameters kept in range by the transforms below.
 
@@ -28,6 +33,7 @@ Preisach table, which is the material's and carries D_M), B in G.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 from collections.abc import Sequence
@@ -45,7 +51,7 @@ from ._optim import HostObjective, lbfgs_stepper
 from ._programs import _cached_program, _fingerprint
 
 __all__ = ["MODEL_NAMES", "CrossValidation", "Experiments", "ModelFit", "compare",
-           "cross_validate", "experiments", "fit_model", "traced"]
+           "cross_validate", "experiments", "fit_model", "replay", "traced"]
 
 #: The models ``hystjax fit --model`` fits, in the order it prints them.
 MODEL_NAMES = ("ge1964", "preisach", "flatley-henretty", "jiles-atherton")
@@ -57,6 +63,11 @@ STEPS = 150
 FOLD_STEPS = 40
 #: Drive cycles a rig loop is traced for; the last is compared (:func:`rig_experiments`).
 RIG_CYCLES = 3
+#: Drive cycles a measured steady loop (kind ``cycle``) is traced for; the last is compared.
+CYCLE_REPEATS = 3
+#: The largest mean field of a Preisach fit, as |alpha| B_tip / H_tip: the coefficient alpha
+#: (Oe/G) of B = P(H + alpha B) is searched in this range (:func:`fit_model`).
+MEAN_FIELD_RANGE = 0.25
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,8 +85,8 @@ class Experiments:
         h_tip, b_tip: the major ascending branch's point of largest H, Oe and G (for rig
             loops, :func:`rig_experiments`: the largest peak field and its loop's largest B).
         centred: (E,) 1.0 where the experiment's traced B is compared after its mean over the
-            compared samples is taken off (a rig loop, whose measured B averages to zero), else
-            0.0; None: none is.
+            compared samples is taken off (a steady loop: a ``cycle`` branch, or a rig loop,
+            whose measured B averages to zero), else 0.0; None: none is.
     """
 
     names: tuple[str, ...]
@@ -111,6 +122,13 @@ def experiments(branches: Sequence[readers.Branch], *, d_m: float | None = None)
     paths, directions, measured, compared = [], [], [], []
     for br, (h, b) in zip(branches, fields, strict=True):
         rising = br.kind in readers.ASCENDING_KINDS
+        if br.kind == "cycle":  # from the major loop at its smallest field, rising, repeated
+            lead = np.tile(h, CYCLE_REPEATS - 1)
+            paths.append(np.concatenate([lead, h]))
+            directions.append(1.0)
+            measured.append(np.concatenate([np.zeros(lead.size), b]))
+            compared.append(np.concatenate([np.zeros(lead.size), np.ones(h.size)]))
+            continue
         if br.kind.startswith("major"):
             lead = np.zeros(0)
             start = 1.0 if rising else -1.0
@@ -127,11 +145,13 @@ def experiments(branches: Sequence[readers.Branch], *, d_m: float | None = None)
     def pad(a, fill):  # to length n, by ``fill`` or (None) by repeating the last value
         return np.concatenate([a, np.full(n - a.size, a[-1] if fill is None else fill)])
 
+    cycles = np.asarray([float(b.kind == "cycle") for b in branches])
     return Experiments(
         names=tuple(b.name for b in branches), kinds=tuple(b.kind for b in branches),
         fields=np.stack([pad(p, None) for p in paths]), direction=np.asarray(directions),
         measured=np.stack([pad(m, 0.0) for m in measured]),
-        compared=np.stack([pad(c, 0.0) for c in compared]), h_tip=h_tip, b_tip=b_tip)
+        compared=np.stack([pad(c, 0.0) for c in compared]), h_tip=h_tip, b_tip=b_tip,
+        centred=cycles if cycles.any() else None)
 
 
 def rig_experiments(loops, *, cycles: int = RIG_CYCLES) -> Experiments:
@@ -185,6 +205,20 @@ def traced(model, fields, direction):
     return jax.vmap(one)(jnp.asarray(fields), jnp.asarray(direction))
 
 
+def replay(model, branches: Sequence[readers.Branch]) -> list[readers.Branch]:
+    """The branches ``model`` makes along the same fields: each branch's experiment
+    (:func:`experiments`; H in Oe, the model's field) traced by the model, B (G) replaced by
+    the traced B at the branch's samples. A known model's measurement set: the truth of a
+    synthetic fit, or a prediction to compare with a measurement."""
+    ex = experiments(branches)
+    b = np.asarray(traced(model, ex.fields, ex.direction))
+    out = []
+    for i, br in enumerate(branches):
+        at = np.flatnonzero(ex.compared[i] > 0)[: br.h_oe.size]
+        out.append(readers.Branch(br.name, br.kind, br.h_oe.copy(), b[i][at]))
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class ModelFit:
     """One model fitted to some experiments.
@@ -195,6 +229,8 @@ class ModelFit:
         rms_g, max_g: its traced error over the branches it was fitted to, G.
         per_branch: (branch name, RMS error in G) for every experiment, fitted or not.
         theta: the unconstrained parameters the optimiser ended at (None for the GE table).
+        mean_field: the Preisach table's mean-field coefficient alpha of B = P(H + alpha B),
+            Oe/G, chosen from the cycles (:func:`fit_model`); 0.0 for every other fit.
     """
 
     name: str
@@ -203,6 +239,7 @@ class ModelFit:
     max_g: float
     per_branch: tuple[tuple[str, float], ...]
     theta: np.ndarray | None = None
+    mean_field: float = 0.0
 
 
 def _errors(model, ex: Experiments, weights):
@@ -333,25 +370,103 @@ def fit_model(name: str, branches: Sequence[readers.Branch], *, d_m: float | Non
     ring data with ``d_m`` in Oe/G). ``weights`` (one per branch, 0 or 1) leaves branches out
     of the fit; their errors are still reported. ``ex``: the experiments, when made already;
     ``start``: the unconstrained parameters to start from (default: from the data);
-    ``design``: the Preisach fit's linear map (:func:`fitting.everett.design`) for the
-    experiments it fits, when made already.
+    ``design``: the Preisach fit's linear map (:func:`fitting.everett.design`) of the
+    experiments in the data's field as measured, when made already (used when no cycle sets
+    a mean field).
 
     Ring data (``d_m`` given) are fitted in the rod's field H_e, except by Preisach: its table is
     identified from the branches as measured, in the internal field, and the model carries
     D_M, so the rod solves H_i = H_e - D_M B exactly at every step (:mod:`hystjax.preisach`).
     Its errors, like every model's, are those of the rod replaying the branches in H_e. A
-    fitted Jiles-Atherton Js stays below :data:`JA_JS_MAX_G`."""
+    fitted Jiles-Atherton Js stays below :data:`JA_JS_MAX_G`.
+
+    The Preisach fit takes a mean field from the cycles (measured steady loops) when both
+    cycles and other branches are fitted: the model B = P(H + alpha B), whose minor loops are
+    not congruent as a plain Preisach model's are. It is the Preisach table identified in
+    H + alpha B (with the measured B) and traced with D_M - alpha in place of D_M, by the same
+    exact solve. The branches cannot choose alpha, since the table absorbs it; the cycles
+    can. For each alpha of :func:`_minimise_scalar`'s search over ``|alpha| B_tip / H_tip <=``
+    :data:`MEAN_FIELD_RANGE` (and D_M - alpha >= 0), the table is fitted to the branches
+    alone and its steady loops are traced; the alpha whose loops are nearest the measured
+    cycles (RMS, each less its mean) is kept, and the table is then fitted to every branch
+    and cycle at that alpha (:attr:`ModelFit.mean_field`)."""
     ex = experiments(branches, d_m=d_m) if ex is None else ex
 
     def table(kept):
         loops = readers.LoopSet(tuple(kept), "branches", readers.CleaningReport(()))
         return workflow.fit_loops(loops, degree=degree, d_m=d_m).table
 
-    material = None
-    if name == "preisach" and d_m:
-        material = (experiments(branches), float(d_m))
     return _fit(name, branches, ex, weights, table, steps=steps, start=start, design=design,
-                material=material)
+                field=_preisach_field(branches, d_m) if name == "preisach" else None)
+
+
+def _preisach_field(branches: Sequence[readers.Branch], d_m: float | None):
+    """``(alpha, cycles) -> (experiments, D_M)``: the experiments of the branches (without the
+    cycles when ``cycles`` is False) in the Preisach table's field H + alpha B (H as measured:
+    the internal field of ring data; alpha in Oe/G), and the D_M (Oe/G) the rod then traces
+    with, ``d_m - alpha``."""
+    d_m0 = float(d_m) if d_m else 0.0
+
+    def at(alpha: float, cycles: bool = True):
+        kept = [b for b in branches if cycles or b.kind != "cycle"]
+        if alpha != 0.0:
+            kept = [readers.Branch(b.name, b.kind, b.h_oe + alpha * b.b_g, b.b_g) for b in kept]
+        return experiments(kept), d_m0 - alpha
+
+    return at
+
+
+def _minimise_scalar(f, lo: float, hi: float, *, grid: int = 11, iterations: int = 10) -> float:
+    """The x in [lo, hi] of the smallest f(x) found: a uniform grid of ``grid`` points, then
+    golden-section steps inside the two grid intervals around the grid's best point.
+    Deterministic; f need only be unimodal near its grid minimum."""
+    xs = np.linspace(lo, hi, grid)
+    values = [f(float(x)) for x in xs]
+    seen = list(zip(values, xs, strict=True))
+    k = int(np.argmin(values))
+    a, b = xs[max(k - 1, 0)], xs[min(k + 1, grid - 1)]
+    r = (math.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - r * (b - a), a + r * (b - a)
+    fc, fd = f(float(c)), f(float(d))
+    seen += [(fc, c), (fd, d)]
+    for _ in range(iterations):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - r * (b - a)
+            fc = f(float(c))
+            seen.append((fc, c))
+        else:
+            a, c, fc = c, d, fd
+            d = a + r * (b - a)
+            fd = f(float(d))
+            seen.append((fd, d))
+    return float(min(seen, key=lambda v: (v[0], abs(v[1])))[1])
+
+
+def _preisach(field, ex: Experiments, w: np.ndarray, design) -> tuple[object, float]:
+    """The Preisach model fitted to the experiments ``ex`` (weights ``w``) through ``field``
+    (:func:`_preisach_field`), and its mean field alpha (Oe/G): see :func:`fit_model`."""
+
+    is_cycle = np.asarray([k == "cycle" for k in ex.kinds])
+
+    def fitted(alpha, with_cycles=True, d=None):
+        fx, d_m = field(alpha, with_cycles)
+        weights = w if with_cycles else w[~is_cycle]
+        d = _design(fx) if d is None else d
+        model = everett.solve(d, fx.measured, fx.compared * weights[:, None], fx.b_tip)
+        return dataclasses.replace(model, d_m=jnp.asarray(d_m)) if d_m else model
+
+    cycles = is_cycle & (w > 0)
+    if not cycles.any() or not (~is_cycle & (w > 0)).any():
+        return fitted(0.0, d=design), 0.0
+    tip, d_m0 = field(0.0, False)
+    reach = MEAN_FIELD_RANGE * tip.h_tip / tip.b_tip
+
+    def loops_error(alpha):  # the cycles predicted by the table of the other branches
+        return _errors(fitted(alpha, False), ex, np.where(cycles, w, 0.0))[0]
+
+    alpha = _minimise_scalar(loops_error, -reach, min(reach, d_m0))
+    return fitted(alpha), alpha
 
 
 def fit_rig_model(name: str, loops, *, weights: Sequence[float] | None = None,
@@ -369,29 +484,43 @@ def fit_rig_model(name: str, loops, *, weights: Sequence[float] | None = None,
                 steps=steps, start=start, design=design)
 
 
+#: The last Preisach designs made (:func:`_design`), by their experiments: the folds of a
+#: cross-validation search the same mean fields over the same experiments.
+_DESIGNS: collections.OrderedDict = collections.OrderedDict()
+_DESIGNS_KEPT = 24
+
+
 def _design(ex: Experiments) -> everett.Design:
-    return everett.design(traced, ex.fields, ex.direction, ex.h_tip, window=ex.compared,
-                          centred=ex.centred)
+    """The Preisach table's linear map for the experiments ``ex`` (kept for reuse)."""
+    key = _fingerprint(ex.fields, ex.direction, ex.h_tip, ex.compared,
+                       0.0 if ex.centred is None else ex.centred)
+    if key in _DESIGNS:
+        _DESIGNS.move_to_end(key)
+        return _DESIGNS[key]
+    d = everett.design(traced, ex.fields, ex.direction, ex.h_tip, window=ex.compared,
+                       centred=ex.centred)
+    _DESIGNS[key] = d
+    while len(_DESIGNS) > _DESIGNS_KEPT:
+        _DESIGNS.popitem(last=False)
+    return d
 
 
 def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
-         material=None) -> ModelFit:
+         field=None) -> ModelFit:
     """Fit ``name`` to the experiments ``ex`` of ``items`` (branches or rig loops), weighted by
-    ``weights``; ``table(kept items)`` makes the GE table. ``material``: (the experiments in
-    the internal field, D_M in Oe/G) for a Preisach table of the material, fitted to those and
-    then given D_M."""
+    ``weights``; ``table(kept items)`` makes the GE table. ``field``: for a Preisach table of
+    measured branches, :func:`_preisach_field` (None: the table is fitted to ``ex`` itself)."""
     if name not in MODEL_NAMES:
         raise workflow.FitInputError(f"unknown model {name!r}: expected one of {', '.join(MODEL_NAMES)}")
     w = np.ones(len(items)) if weights is None else np.asarray(weights, dtype=float)
-    theta_end = None
+    theta_end, alpha = None, 0.0
     if name == "ge1964":
         model = table([b for b, wi in zip(items, w, strict=True) if wi > 0])
+    elif name == "preisach" and field is not None:
+        model, alpha = _preisach(field, ex, w, design)
     elif name == "preisach":
-        fitted = ex if material is None else material[0]
-        d = _design(fitted) if design is None else design
-        model = everett.solve(d, fitted.measured, fitted.compared * w[:, None], fitted.b_tip)
-        if material is not None:
-            model = dataclasses.replace(model, d_m=jnp.asarray(material[1]))
+        d = _design(ex) if design is None else design
+        model = everett.solve(d, ex.measured, ex.compared * w[:, None], ex.b_tip)
     else:
         make, first = _TRANSFORMS[name]
         data = _FitData(jnp.asarray(ex.fields), jnp.asarray(ex.direction),
@@ -418,7 +547,7 @@ def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
             best = (final, theta)
         model, theta_end = make(best[1], jnp.asarray(ex.h_tip)), np.asarray(best[1])
     rms, mx, per = _errors(model, ex, w)
-    return ModelFit(name, model, rms, mx, per, theta_end)
+    return ModelFit(name, model, rms, mx, per, theta_end, alpha)
 
 
 @dataclasses.dataclass(frozen=True)

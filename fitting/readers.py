@@ -10,10 +10,13 @@ Branch kinds (the ``kind`` of a :class:`Branch`):
 - ``major-descending``: the major loop's branch traced with H decreasing;
 - ``ascending``: a reversal curve that leaves the major *descending* branch with H increasing
   (GE 1964, section 4.3.1: the reference curves 2..K);
-- ``descending``: a reversal curve that leaves the major *ascending* branch with H decreasing.
+- ``descending``: a reversal curve that leaves the major *ascending* branch with H decreasing;
+- ``cycle``: one period of a steady loop under a periodic drive (a minor or major loop measured
+  after the drive has cycled long enough to repeat itself), its points in time order.
 
 Along every branch B must not fall as it is traversed: ascending kinds are sorted by
-increasing H, descending kinds by decreasing H (see :func:`clean_branch`).
+increasing H, descending kinds by decreasing H (see :func:`clean_branch`). A cycle keeps its
+time order, starting at its smallest H: it must rise once to its largest H and fall once back.
 
 File formats:
 
@@ -40,7 +43,7 @@ from hystjax import units
 from hystjax.textfiles import InputFileError, read_text_file
 
 #: The branch kinds, in the order a LoopSet lists them.
-KINDS = ("major-ascending", "major-descending", "ascending", "descending")
+KINDS = ("major-ascending", "major-descending", "ascending", "descending", "cycle")
 #: Kinds traversed with H increasing.
 ASCENDING_KINDS = ("major-ascending", "ascending")
 #: Fewest points a branch may have (after cleaning).
@@ -69,7 +72,8 @@ class LoopDataWarning(UserWarning):
 @dataclasses.dataclass(frozen=True)
 class Branch:
     """One measured curve, cleaned: H in Oe, B in G, in traversal order (ascending kinds by
-    increasing H, descending kinds by decreasing H)."""
+    increasing H, descending kinds by decreasing H, a cycle in time order from its smallest
+    H)."""
 
     name: str
     kind: str
@@ -164,6 +168,10 @@ class LoopSet:
         """The descending reversal curves (those leaving the major ascending branch)."""
         return self.of_kind("descending")
 
+    def cycles(self) -> tuple[Branch, ...]:
+        """The steady loops (one period each, in time order)."""
+        return self.of_kind("cycle")
+
 
 # --------------------------------------------------------------------------------------------
 # Cleaning
@@ -203,9 +211,13 @@ def clean_branch(name, kind, h, b, rows=None, *, b_tol=0.02, source="data"):
         b_tol: monotonicity tolerance, a fraction of the branch's B range.
         source: the file name, for error messages.
 
+    A ``cycle`` is cleaned by :func:`_clean_cycle` instead.
+
     Raises:
         LoopFileError: fewer than :data:`MIN_POINTS` points remain.
     """
+    if kind == "cycle":
+        return _clean_cycle(name, h, b, rows, h_tol=b_tol, source=source)
     h = np.asarray(h, dtype=float)
     b = np.asarray(b, dtype=float)
     rows = [None] * len(h) if rows is None else list(rows)
@@ -249,6 +261,55 @@ def clean_branch(name, kind, h, b, rows=None, *, b_tol=0.02, source="data"):
                             f"(fewer than {MIN_POINTS}) after cleaning")
     branch = Branch(name, kind, h[idx].copy(), b[idx].copy())
     return branch, CurveReport(name, kind, n_in, len(idx), tuple(dropped))
+
+
+def _clean_cycle(name, h, b, rows=None, *, h_tol=0.02, source="data"):
+    """Clean one period of a steady loop, deterministically; returns ``(Branch, CurveReport)``.
+
+    Steps: drop non-finite points; merge consecutive exact duplicates (the first row is kept);
+    start the period at its first point of smallest H, keeping the time order. The drive must
+    then rise once to its largest H and fall once back: an H that turns back by more than
+    ``h_tol`` times the cycle's H range on the way up or down is refused, since the model
+    replays the path as given and every turn is a reversal of the drive.
+
+    Raises:
+        LoopFileError: fewer than :data:`MIN_POINTS` points remain, or H turns more than twice.
+    """
+    h = np.asarray(h, dtype=float)
+    b = np.asarray(b, dtype=float)
+    rows = [None] * len(h) if rows is None else list(rows)
+    n_in = len(h)
+    dropped: list[Dropped] = []
+    keep = []
+    for i in range(n_in):
+        if not (np.isfinite(h[i]) and np.isfinite(b[i])):
+            dropped.append(Dropped(rows[i], float(h[i]), float(b[i]), "non-finite"))
+        elif keep and h[i] == h[keep[-1]] and b[i] == b[keep[-1]]:
+            dropped.append(Dropped(rows[i], float(h[i]), float(b[i]),
+                                   f"duplicate: of row {rows[keep[-1]]}"))
+        else:
+            keep.append(i)
+    if len(keep) < MIN_POINTS:
+        raise LoopFileError(f"{source}: curve {name!r} has {len(keep)} usable points "
+                            f"(fewer than {MIN_POINTS}) after cleaning")
+    idx = np.asarray(keep, dtype=int)
+    idx = np.roll(idx, -int(np.argmin(h[idx])))
+    hc = h[idx]
+    top = int(np.argmax(hc))
+    tol = h_tol * float(np.ptp(hc))
+    for part, sign in ((np.arange(top + 1), 1.0), (np.arange(top, hc.size), -1.0)):
+        y = sign * hc[part]
+        off = np.abs(y - _isotonic(y))
+        j = int(np.argmax(off))
+        if off[j] > tol:
+            i = idx[part[j]]
+            where = f"row {rows[i]}" if rows[i] is not None else f"H {h[i]:.4g}"
+            raise LoopFileError(
+                f"{source}: curve {name!r} (cycle): H turns back at {where} by {off[j]:.4g} "
+                f"(tolerance {tol:.4g}); a cycle must rise once from its smallest H to its "
+                "largest and fall once back, in time order")
+    branch = Branch(name, "cycle", h[idx].copy(), b[idx].copy())
+    return branch, CurveReport(name, "cycle", n_in, len(idx), tuple(dropped))
 
 
 def _loopset(curves, source, h_unit, b_unit, b_tol) -> LoopSet:
@@ -400,12 +461,15 @@ def classify_name(dataset: str) -> str | None:
     ``major`` as well the kind is ``major-ascending``/``major-descending``; otherwise it is a
     reversal curve, ``ascending``/``descending``. Every other word (numbers, ``minor``,
     ``reversal``, ``curve``, ``branch``, ...) is a free label, except that ``major`` together with
-    ``minor`` is contradictory (None). Examples: "major ascending", "Major-Descending",
-    "ascending 3", "descending minor 1".
+    ``minor`` is contradictory (None). A name with the word ``cycle`` and no direction word (nor
+    ``major``) is a steady loop, ``cycle``. Examples: "major ascending", "Major-Descending",
+    "ascending 3", "descending minor 1", "cycle 0.1 Oe".
     """
     words = re.sub(r"[-_]", " ", dataset.lower()).split()
     up = sum(w in ("ascending", "asc") for w in words)
     down = sum(w in ("descending", "desc") for w in words)
+    if "cycle" in words and up + down == 0 and "major" not in words:
+        return "cycle"
     if up + down != 1 or ("major" in words and "minor" in words):
         return None
     direction = "ascending" if up else "descending"
@@ -453,7 +517,7 @@ def read_wpd_csv(path: str | os.PathLike, *, h_unit: str, b_unit: str,
         if kind is None:
             raise LoopFileError(f"{name}: row 1, column {2 * k + 1}: cannot tell the kind of "
                                 f"dataset {ds!r} (name it like 'major ascending', "
-                                "'ascending 3', 'descending minor 1')")
+                                "'ascending 3', 'descending minor 1', 'cycle 1')")
         hs, bs, rr = [], [], []
         for rowno, r in enumerate(rows[2:], start=3):
             x, y = r[2 * k], r[2 * k + 1]

@@ -20,24 +20,19 @@ from hystjax import FlatleyHenretty, JilesAtherton, Preisach, read_model_file, t
 from hystjax.cli import main
 
 SURROGATE = str(Path(__file__).resolve().parent.parent / "fitting" / "data" / "surrogate-al-8kg.csv")
+JA_LOOPS = str(Path(__file__).resolve().parent.parent / "examples" / "ja-rod-loops.csv")
 
 
 def branches_of(truth, h_tip, starts=(-0.6, 0.2), n=60):
     """Measured branches made by tracing ``truth`` (H in Oe, B in G): the major loop both ways
     and ascending curves from the descending branch at the fields ``starts`` x h_tip."""
     up = np.linspace(-h_tip, h_tip, n)
-    shapes = [("major-ascending", "major-ascending", up, None),
-              ("major-descending", "major-descending", up[::-1], None)]
-    shapes += [(f"ascending-{f:+.1f}", "ascending", np.linspace(f * h_tip, h_tip, n), f)
+    shapes = [("major-ascending", "major-ascending", up),
+              ("major-descending", "major-descending", up[::-1])]
+    shapes += [(f"ascending-{f:+.1f}", "ascending", np.linspace(f * h_tip, h_tip, n))
                for f in starts]
-    ex = models.experiments([readers.Branch(name, kind, h, np.zeros_like(h))
-                             for name, kind, h, _ in shapes])
-    b = np.asarray(models.traced(truth, ex.fields, ex.direction))
-    out = []
-    for i, (name, kind, h, _) in enumerate(shapes):
-        keep = ex.compared[i] > 0
-        out.append(readers.Branch(name, kind, h, b[i][keep][: h.size]))
-    return out
+    return models.replay(truth, [readers.Branch(name, kind, h, np.zeros_like(h))
+                                 for name, kind, h in shapes])
 
 
 def test_a_flatley_henretty_fit_recovers_the_model_that_made_the_data():
@@ -88,6 +83,21 @@ def test_on_a_jiles_atherton_rod_the_jiles_atherton_fit_predicts_best():
     assert scores["jiles-atherton"] < 1e-3
 
 
+def _random_history_error(model, truth, h_tip=0.4, count=10):
+    """RMS of ``model``'s B against ``truth``'s along ``count`` random applied-field histories
+    inside the major loop of tip ``h_tip`` (Oe), as a fraction of the truth's B_tip."""
+    rng = np.random.default_rng(7)
+    paths = []
+    for _ in range(count):
+        pts = np.concatenate([[-h_tip], rng.uniform(-0.95, 0.95, 12) * h_tip])
+        paths.append(np.concatenate([np.linspace(a, b, 40, endpoint=False)
+                                     for a, b in itertools.pairwise(pts)]))
+    run = jax.jit(jax.vmap(lambda m, h: tracing.trace(m, h, initial_increment=1.0).b,
+                           in_axes=(None, 0)))
+    b_true, b_fit = (np.asarray(run(m, jnp.asarray(np.stack(paths)))) for m in (truth, model))
+    return float(np.sqrt(np.mean((b_fit - b_true) ** 2))) / float(truth.tip()[1])
+
+
 @pytest.mark.slow
 def test_on_a_jiles_atherton_rod_a_preisach_fit_predicts_random_histories_within_3_percent():
     """The Preisach table fitted to another family's curves (a Jiles-Atherton rod's major loop
@@ -99,20 +109,57 @@ def test_on_a_jiles_atherton_rod_a_preisach_fit_predicts_random_histories_within
     data = branches_of(truth, 0.4, starts=(-0.8, -0.4, 0.0, 0.4))
     fit = models.fit_model("preisach", data)
     assert isinstance(fit.model, Preisach)
-    rng = np.random.default_rng(7)
-    paths = []
-    for _ in range(10):
-        pts = np.concatenate([[-0.4], rng.uniform(-0.95, 0.95, 12) * 0.4])
-        paths.append(np.concatenate([np.linspace(a, b, 40, endpoint=False)
-                                     for a, b in itertools.pairwise(pts)]))
-    run = jax.jit(jax.vmap(lambda m, h: tracing.trace(m, h, initial_increment=1.0).b,
-                           in_axes=(None, 0)))
-    b_true, b_fit = (np.asarray(run(m, jnp.asarray(np.stack(paths)))) for m in (truth, fit.model))
     b_tip = float(truth.tip()[1])
-    rms = float(np.sqrt(np.mean((b_fit - b_true) ** 2))) / b_tip
+    rms = _random_history_error(fit.model, truth)
     print(f"\nPreisach fit to a Jiles-Atherton rod: random histories RMS {100 * rms:.2f} % of B_tip")
     assert rms < 0.03
     assert fit.rms_g < 0.005 * b_tip  # the curves it was fitted to: within the grid's error
+
+
+def _steady_loop_area(model, amplitude_oe, samples=240, cycles=3):
+    """The area of ``model``'s steady symmetric loop of ``amplitude_oe`` (G Oe: the energy per
+    cycle over 4 pi, per unit volume), traced from its major loop at -amplitude for
+    ``cycles`` periods, the last one integrated (trapezoids of H dB)."""
+    h = -amplitude_oe * np.cos(np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False))
+    b = np.asarray(tracing.trace(model, jnp.asarray(np.tile(h, cycles)), initial_increment=1.0).b)
+    h, b = np.r_[h, h[0]], np.r_[b[-samples:], b[-samples]]
+    return float(np.sum(0.5 * (h[1:] + h[:-1]) * np.diff(b)))
+
+
+def test_a_preisach_fit_takes_its_mean_field_from_a_steady_loop_and_keeps_the_loop_energy(
+        tmp_path, capsys):
+    """The issue's energy target across families. A Jiles-Atherton rod's small minor loops are
+    not congruent (its steady loop at 0.1 of the tip rises 1.16 times its reversal curve over
+    the same fields: benchmarks/study_rod_models.py --congruency), which no Preisach model can
+    follow: a plain Preisach table fitted to its major loop and reversal curves gives about
+    0.76 of its energy per cycle at 0.1 of the tip. examples/ja-rod-loops.csv adds one steady
+    loop of that rod (kind ``cycle``, 0.15 of the tip); from it ``hystjax fit --model
+    preisach`` chooses the mean field alpha of B = P(H + alpha B). The truth's own loops,
+    traced by the Jiles-Atherton rod, at 0.1 ... 1.0 of the tip (none of them fitted) must
+    then be within 5 % in energy per cycle, and 10 random histories within 3 % of B_tip."""
+    out = tmp_path / "preisach.json"
+    assert main(["fit", JA_LOOPS, "--model", "preisach", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    alpha = float(printed.split("mean field alpha ")[1].split()[0])
+    model = read_model_file(out).model
+    assert isinstance(model, Preisach)
+    assert -1e-5 < alpha < 0.0
+    assert float(model.d_m) == pytest.approx(-alpha, rel=1e-3)  # D_M 0 of data in H_e, less alpha
+    truth = JilesAtherton.create(10_000.0, 0.06, 0.04, 0.0, 0.25, h_tip=0.4)
+    ratios = {f: _steady_loop_area(model, f * 0.4) / _steady_loop_area(truth, f * 0.4)
+              for f in (0.1, 0.2, 0.3, 0.5, 1.0)}
+    print(f"\nalpha {alpha:.4g} Oe/G; energy per cycle, fitted / truth: {ratios}")
+    for f, r in ratios.items():
+        assert r == pytest.approx(1.0, abs=0.05), f"loop at {f} of the tip"
+
+    assert _random_history_error(model, truth) < 0.03
+
+    # the same branches without the steady loop: no mean field, and the small loop's energy
+    # is far off (so the loop, not the rest of the fit, is what meets the target)
+    plain = models.fit_model("preisach", [b for b in readers.read_long_csv(JA_LOOPS).branches
+                                          if b.kind != "cycle"])
+    assert plain.mean_field == 0.0
+    assert _steady_loop_area(plain.model, 0.04) / _steady_loop_area(truth, 0.04) < 0.85
 
 
 @pytest.mark.slow

@@ -174,6 +174,42 @@ def test_long_csv_errors(tmp_path, text, h_unit, match):
     assert "\n" not in msg and msg.startswith(str(p))
 
 
+def test_a_cycle_keeps_its_time_order_from_its_smallest_field(tmp_path):
+    """A steady loop is not sorted: its points stay in time order, the period starting at its
+    first point of smallest H (rows follow their points), with non-finite points and
+    consecutive duplicates dropped and reported."""
+    phase = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False) + 1.0  # starts mid-period
+    h = -0.1 * np.cos(phase)
+    b = -2000.0 * np.cos(phase - 0.5)
+    h, b = np.insert(h, 3, np.nan), np.insert(b, 3, 0.0)
+    h, b = np.insert(h, 6, h[5]), np.insert(b, 6, b[5])
+    path = _write(tmp_path, _long_csv([*_branch_points(), ("c1", "cycle", h, b)]))
+    loops = read_long_csv(path)
+    (cycle,) = loops.cycles()
+    finite = np.isfinite(h) & (np.arange(h.size) != 6)
+    start = int(np.argmin(np.where(finite, h, np.inf)))
+    order = [i for i in np.r_[start:h.size, 0:start] if finite[i]]
+    np.testing.assert_array_equal(cycle.h_oe, h[order])
+    np.testing.assert_array_equal(cycle.b_g, b[order])
+    report = next(c for c in loops.report.curves if c.name == "c1")
+    assert (report.n_in, report.kept) == (14, 12)
+    first = 3 + 21 + 21 + 11  # the cycle's first line: after the units, header and branches
+    assert [d.row for d in report.dropped] == [first + 3, first + 6]
+    assert [d.reason.split(":")[0] for d in report.dropped] == ["non-finite", "duplicate"]
+    assert loops.branches[-1].kind == "cycle"  # after the branches, in KINDS order
+
+
+def test_a_cycle_whose_field_turns_back_is_refused_in_one_line(tmp_path):
+    h = np.r_[np.linspace(-0.1, 0.1, 6), np.linspace(0.08, 0.0, 3), np.linspace(0.05, -0.08, 4)]
+    b = 1e4 * h
+    path = _write(tmp_path, _long_csv([*_branch_points(), ("c2", "cycle", h, b)]))
+    with pytest.raises(LoopFileError) as err:
+        read_long_csv(path)
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith(str(path))
+    assert "curve 'c2' (cycle): H turns back at row 64" in msg
+
+
 def test_missing_file_is_a_loop_file_error(tmp_path):
     with pytest.raises(LoopFileError, match="cannot read"):
         read_long_csv(tmp_path / "nope.csv", h_unit="Oe", b_unit="G")
@@ -187,7 +223,8 @@ def test_missing_file_is_a_loop_file_error(tmp_path):
     ("MAJOR_ASC", "major-ascending"), ("ascending 3", "ascending"),
     ("descending minor 1", "descending"), ("reversal curve desc 2", "descending"),
     ("Dataset 1", None), ("ascending descending", None), ("major minor ascending", None),
-    ("ascend", None),
+    ("ascend", None), ("cycle 0.1 Oe", "cycle"), ("major cycle", None),
+    ("ascending cycle", "ascending"),
 ])
 def test_classify_name(name, kind):
     assert classify_name(name) == kind

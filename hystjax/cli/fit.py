@@ -240,7 +240,8 @@ def _compare_models(args, fit_one, cross_one, b_tip, inputs, save_table, unit) -
         path = out if len(names) == 1 else out.with_name(f"{out.stem}-{fit.name}{out.suffix}")
         note = (f"hystjax fit --model {fit.name} of {inputs}"
                 + f"; traced error over every branch: RMS {fit.rms_g:.1f} G, max {fit.max_g:.1f} G"
-                + ("" if cv is None else f"; leave-one-{unit}-out RMS {100 * cv.score:.2f} % of B_tip"))
+                + ("" if cv is None else f"; leave-one-{unit}-out RMS {100 * cv.score:.2f} % of B_tip")
+                + _mean_field_note(fit))
         if rodmodel.name_of(fit.model) == "ge1964":
             save_table(path, fit.model, note)
             for finding in check_curves(fit.model):
@@ -250,6 +251,10 @@ def _compare_models(args, fit_one, cross_one, b_tip, inputs, save_table, unit) -
         held = "" if cv is None else f"{100 * cv.score:20.2f}%"
         print(f"{fit.name:18s} {fit.rms_g:7.1f} G {fit.max_g:7.1f} G {held:>21s}  {path}")
         written.append((fit, cv, path))
+    for fit, _, _ in written:
+        if fit.mean_field:
+            print(f"{fit.name}: mean field alpha {fit.mean_field:.4g} Oe/G, chosen from the cycles "
+                  "(B = P(H + alpha B))")
     if args.model == "all":
         best = min(written, key=lambda w: w[1].score)
         print(f"best on the {unit}s left out of its fit: {best[0].name} "
@@ -258,6 +263,14 @@ def _compare_models(args, fit_one, cross_one, b_tip, inputs, save_table, unit) -
         for fit, cv, _ in written:
             print(f"  {fit.name}: " + ", ".join(f"{n} {100 * e:.2f} %" for n, e in cv.held_out))
     return 0
+
+
+def _mean_field_note(fit) -> str:
+    """The provenance of a Preisach fit's mean field (fitting.models.fit_model), or ""."""
+    if not fit.mean_field:
+        return ""
+    return (f"; mean field alpha {fit.mean_field:.4g} Oe/G (B = P(H + alpha B)), chosen from the "
+            "cycles: the file's D_M is the data's D_M less alpha")
 
 
 def _output_problem(args) -> str | None:
