@@ -2,7 +2,7 @@
 figures; asserts nothing about timings.
 
     python benchmarks/bench_rod_models.py [--steps 30000] [--batch 256] [--batch-steps 600]
-                                          [--rod-update stage]
+                                          [--rod-update stage] [--rounds 3]
 
 The physics is the nwl preset (tilted rotating dipole, full inertia, gravity gradient, four
 rods, RK4) with its rods given, in turn, the shipped GE table and a Flatley-Henretty model of
@@ -19,6 +19,9 @@ J scaled to the table's B_tip). Figures, all float64:
 3. the rod update alone: :func:`hystjax.tracing.trace` of an orbit-like field history,
    updates/s.
 
+Every program is compiled first; then each round times every model in turn (best of three
+calls each), and each figure is the model's best round, so that a change of the machine's
+speed during the run (up to 1.7x within minutes on a shared VM) falls on every model alike.
 XLA's sequential CPU schedule is selected first, as the ``hystjax`` command does.
 """
 
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 from pathlib import Path
 
@@ -71,6 +75,8 @@ def models(table):
 
 
 def one_trajectory(scenario, model, steps, rod_update):
+    """(timed call, steps it runs): ``jax.jit`` of :func:`hystjax.simulator.simulate`, one save
+    per :data:`SAVE_EVERY` steps, compiled and run once."""
     sc = dataclasses.replace(scenario.params.spacecraft, rod_model=model)
     params = dataclasses.replace(scenario.params, spacecraft=sc)
     config = dataclasses.replace(scenario.config, steps_per_save=SAVE_EVERY, rod_update=rod_update)
@@ -78,10 +84,11 @@ def one_trajectory(scenario, model, steps, rod_update):
     run = jax.jit(simulator.simulate, static_argnums=(1, 3))
     saves = steps // SAVE_EVERY
     jax.block_until_ready(run(params, config, state, saves))
-    return saves * SAVE_EVERY / best_of(run, params, config, state, saves)
+    return (lambda: run(params, config, state, saves)), saves * SAVE_EVERY
 
 
 def batch(scenario, model, members, steps, rod_update):
+    """(timed call, member-steps it runs): a vmapped batch released at different pitch angles."""
     sc = dataclasses.replace(scenario.params.spacecraft, rod_model=model)
     params = dataclasses.replace(scenario.params, spacecraft=sc)
     config = dataclasses.replace(scenario.config, steps_per_save=steps, rod_update=rod_update,
@@ -91,15 +98,16 @@ def batch(scenario, model, members, steps, rod_update):
     states = jax.vmap(lambda p: simulator.initial_state(params, config, pitch=p, **init))(pitch)
     run = jax.jit(jax.vmap(lambda s: simulator.simulate(params, config, s, 1)))
     jax.block_until_ready(run(states))
-    return members * steps / best_of(run, states)
+    return (lambda: run(states)), members * steps
 
 
 def rod_alone(model, n):
+    """(timed call, updates it runs): :func:`hystjax.tracing.trace` of an orbit-like field."""
     t = np.linspace(0.0, 40 * np.pi, n)
     h = jnp.asarray(0.3 * np.sin(t) + 0.05 * np.sin(7.3 * t))
     run = tracing.trace  # jitted
     jax.block_until_ready(run(model, h))
-    return n / best_of(run, model, h)
+    return (lambda: run(model, h)), n
 
 
 def main(argv=None) -> int:
@@ -108,21 +116,30 @@ def main(argv=None) -> int:
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--batch-steps", type=int, default=600)
     parser.add_argument("--rod-update", choices=["stage", "report"], default="stage")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="rounds of timing every model in turn; each figure is the best "
+                        "round (default 3)")
     args = parser.parse_args(argv)
     prefer_cpu_flags()
     scenario = presets.build(presets.get("nwl"))
-    print(f"nwl preset, {args.rod_update} coupling, {jax.devices()[0].platform}, float64")
-    base = {}
-    for name, model in models(scenario.params.spacecraft.rod_model).items():
-        one = one_trajectory(scenario, model, args.steps, args.rod_update)
-        many = batch(scenario, model, args.batch, args.batch_steps, args.rod_update)
-        alone = rod_alone(model, 20_000)
-        base.setdefault("one", one)
-        base.setdefault("many", many)
-        base.setdefault("alone", alone)
-        print(f"{name:32s} one trajectory {one:9.0f} steps/s (cost x{base['one'] / one:.2f}); "
-              f"batch of {args.batch} {many:9.0f} member-steps/s (x{base['many'] / many:.2f}); "
-              f"rod alone {alone:9.0f} updates/s (x{base['alone'] / alone:.2f})")
+    print(f"nwl preset, {args.rod_update} coupling, {jax.devices()[0].platform}, float64; "
+          f"best of {args.rounds} rounds, the models timed in turn in each")
+    runs = {name: (one_trajectory(scenario, model, args.steps, args.rod_update),
+                   batch(scenario, model, args.batch, args.batch_steps, args.rod_update),
+                   rod_alone(model, 20_000))
+            for name, model in models(scenario.params.spacecraft.rod_model).items()}
+    best = {name: [math.inf] * 3 for name in runs}
+    for _ in range(args.rounds):
+        for name, calls in runs.items():
+            for k, (call, _) in enumerate(calls):
+                best[name][k] = min(best[name][k], best_of(call))
+    rates = {name: [count / t for (_, count), t in zip(runs[name], best[name], strict=True)]
+             for name in runs}
+    base = rates["ge1964"]
+    for name, (one, many, alone) in rates.items():
+        print(f"{name:32s} one trajectory {one:9.0f} steps/s (cost x{base[0] / one:.2f}); "
+              f"batch of {args.batch} {many:9.0f} member-steps/s (x{base[1] / many:.2f}); "
+              f"rod alone {alone:9.0f} updates/s (x{base[2] / alone:.2f})")
     return 0
 
 

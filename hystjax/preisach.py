@@ -243,12 +243,14 @@ class Preisach(RodModel):
         return (h - self.d_m * j) / (1.0 + self.d_m), j
 
     def _column(self, beta):
-        """E(x_k, beta) for every grid node x_k (G): the table's columns interpolated at beta
-        (Oe), clamped to the grid."""
+        """E(x_k, beta) for every grid node x_k (G), interpolated at beta (Oe), clamped to the
+        grid: minus the table's rows there, E(x_k, beta) = -E(beta, x_k), since a row is
+        contiguous in memory and a column is not (the same numbers: the table is exactly
+        antisymmetric, as :meth:`create` and :func:`fitting.everett.solve` make it)."""
         c = jnp.clip((beta + self.h_t) / self.spacing, 0.0, self.nodes - 1.0)
         j0 = jnp.clip(jnp.floor(c), 0, self.nodes - 2).astype(jnp.int32)
         t = c - j0
-        return (1.0 - t) * self.everett[:, j0] + t * self.everett[:, j0 + 1], c
+        return -((1.0 - t) * self.everett[j0] + t * self.everett[j0 + 1]), c
 
     def _on_branch(self, hb_i, jb, s, h):
         """(H_i, J) at applied field ``h`` (Oe) on the branch that begins at internal field
