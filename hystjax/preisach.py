@@ -43,7 +43,7 @@ loop in the applied field, as the GE tables are.
 Cost: a step computes once, from the committed state, the segment of each branch it can follow
 (no reversal, or a reversal at the last field): the grid cell of the last internal field, on
 which J is linear in H_i (:meth:`Preisach.branches`). A stage or commit that stays on its
-segment costs a few scalar operations; the full step (the wiping-out count over the stack and
+segment costs a few scalar operations; the full step (the wiping-out pops down the stack and
 the solve over every node of the branch) runs only where a field passes a reversal point,
 leaves its cell or finds the stack full, through one ``lax.cond`` as the GE tracer does. Units: H in oersted, J, B and E in gauss.
 """
@@ -358,13 +358,18 @@ class Preisach(RodModel):
         pops, the reset at the tip, and (H_i, J) on the resulting branch."""
         h, tol, s, reversal, overflow, push_at, push = self._motion(state, h)
         top = jnp.where(reversal, push_at, state.depth - 1)  # the branch's beginning, pre-pops
-        # wiping out: the ends the field passes, every second entry down from top - 1 (nested,
-        # so they are the topmost ones)
-        pos = jnp.arange(state.capacity)
+        # wiping out: step the end point down by two entries while the field passes it (the
+        # extrema are nested, so the ends it passes are the topmost ones). A while loop over
+        # the integer position, as the GE tracer's pops: it reads the one or two entries a step
+        # reaches, not the whole stack; only the integer leaves it and the entries it compares
+        # are read through stop_gradient, so the step stays reverse-differentiable.
         stack_h, hh, ss, tt = jax.lax.stop_gradient((state.stack_h, h, s, tol))
-        passed = (pos <= top - 1) & ((top - 1 - pos) % 2 == 0) & (ss * (hh - stack_h) >= -tt)
-        count = jnp.sum(passed).astype(jnp.int32)
-        end = top - 1 - 2 * count
+
+        def passes(end):
+            return (end >= 0) & (ss * (hh - stack_h[jnp.maximum(end, 0)]) >= -tt)
+
+        end = jax.lax.while_loop(passes, lambda end: end - 2, top - 1)
+        count = (top - 1 - end) // 2
         reset = end < 0
         begin = jnp.maximum(end + 1, 0)
         pushed = reversal & (count == 0)
