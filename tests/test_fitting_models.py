@@ -126,6 +126,7 @@ def _steady_loop_area(model, amplitude_oe, samples=240, cycles=3):
     return float(np.sum(0.5 * (h[1:] + h[:-1]) * np.diff(b)))
 
 
+@pytest.mark.slow
 def test_a_preisach_fit_takes_its_mean_field_from_a_steady_loop_and_keeps_the_loop_energy(
         tmp_path, capsys):
     """The issue's energy target across families. A Jiles-Atherton rod's small minor loops are
