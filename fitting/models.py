@@ -36,6 +36,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -50,8 +51,13 @@ from . import everett, readers, workflow
 from ._optim import HostObjective, lbfgs_stepper
 from ._programs import _cached_program, _fingerprint
 
-__all__ = ["MODEL_NAMES", "CrossValidation", "Experiments", "ModelFit", "compare",
-           "cross_validate", "experiments", "fit_model", "replay", "traced"]
+__all__ = ["MODEL_NAMES", "CrossValidation", "Experiments", "MeanFieldWarning", "ModelFit",
+           "compare", "cross_validate", "experiments", "fit_model", "replay", "traced"]
+
+class MeanFieldWarning(readers.LoopDataWarning):
+    """A Preisach fit's mean field (:func:`fit_model`) at the end of its search range: the
+    cycles do not set it. The message is one line."""
+
 
 #: The models ``hystjax fit --model`` fits, in the order it prints them.
 MODEL_NAMES = ("ge1964", "preisach", "flatley-henretty", "jiles-atherton")
@@ -389,7 +395,9 @@ def fit_model(name: str, branches: Sequence[readers.Branch], *, d_m: float | Non
     :data:`MEAN_FIELD_RANGE` (and D_M - alpha >= 0), the table is fitted to the branches
     alone and its steady loops are traced; the alpha whose loops are nearest the measured
     cycles (RMS, each less its mean) is kept, and the table is then fitted to every branch
-    and cycle at that alpha (:attr:`ModelFit.mean_field`)."""
+    and cycle at that alpha (:attr:`ModelFit.mean_field`). An alpha at the end of the range
+    means that the cycles do not set it (typically: no reversal curve covers their fields),
+    and gives a :class:`MeanFieldWarning`."""
     ex = experiments(branches, d_m=d_m) if ex is None else ex
 
     def table(kept):
@@ -466,6 +474,12 @@ def _preisach(field, ex: Experiments, w: np.ndarray, design) -> tuple[object, fl
         return _errors(fitted(alpha, False), ex, np.where(cycles, w, 0.0))[0]
 
     alpha = _minimise_scalar(loops_error, -reach, min(reach, d_m0))
+    if alpha <= -reach * (1.0 - 1e-9) or alpha >= reach * (1.0 - 1e-9):
+        warnings.warn(MeanFieldWarning(
+            f"the mean field chosen from the cycles, alpha {alpha:.4g} Oe/G, is at the end of "
+            f"its range (|alpha| B_tip / H_tip = {MEAN_FIELD_RANGE}): the other branches' table "
+            "predicts the cycles no better anywhere inside it; give reversal curves that cover "
+            "the fields the cycles run over"), stacklevel=2)
     return fitted(alpha), alpha
 
 
@@ -585,8 +599,11 @@ def cross_validate(name: str, branches: Sequence[readers.Branch], *, d_m: float 
             continue  # the pipeline needs an ascending curve left
         weights = np.ones(len(branches))
         weights[i] = 0.0
-        fold = fit_model(name, branches, d_m=d_m, weights=weights, steps=steps, degree=degree,
-                         ex=ex, start=None if fit is None else fit.theta, design=design)
+        with warnings.catch_warnings():  # a fold's mean field is judged by its held-out error
+            warnings.simplefilter("ignore", MeanFieldWarning)
+            fold = fit_model(name, branches, d_m=d_m, weights=weights, steps=steps,
+                             degree=degree, ex=ex, start=None if fit is None else fit.theta,
+                             design=design)
         folds.append((br.name, dict(fold.per_branch)[br.name] / ex.b_tip))
     return CrossValidation(name, tuple(folds))
 

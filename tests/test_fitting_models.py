@@ -140,7 +140,8 @@ def test_a_preisach_fit_takes_its_mean_field_from_a_steady_loop_and_keeps_the_lo
     then be within 5 % in energy per cycle, and 10 random histories within 3 % of B_tip."""
     out = tmp_path / "preisach.json"
     assert main(["fit", JA_LOOPS, "--model", "preisach", "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
+    printed, errors = capsys.readouterr()
+    assert "warning" not in errors  # the cycle sets the mean field (no MeanFieldWarning)
     alpha = float(printed.split("mean field alpha ")[1].split()[0])
     model = read_model_file(out).model
     assert isinstance(model, Preisach)
@@ -161,6 +162,19 @@ def test_a_preisach_fit_takes_its_mean_field_from_a_steady_loop_and_keeps_the_lo
                                           if b.kind != "cycle"])
     assert plain.mean_field == 0.0
     assert _steady_loop_area(plain.model, 0.04) / _steady_loop_area(truth, 0.04) < 0.85
+
+
+@pytest.mark.slow
+def test_a_mean_field_the_cycles_do_not_set_is_warned_about():
+    """Without the reversal curve from H = 0 (the one that covers the steady loop's fields at
+    0.15 of the tip), the other branches' table predicts the loop no better at any alpha: the
+    search ends at its range's end, and the fit says so in one line."""
+    kept = [b for b in readers.read_long_csv(JA_LOOPS).branches if b.name != "ascending+0.0"]
+    with pytest.warns(models.MeanFieldWarning, match="at the end of its range") as caught:
+        fit = models.fit_model("preisach", kept)
+    assert "\n" not in str(caught[0].message)
+    h_tip, b_tip = 0.4, float(kept[0].b_g[-1])
+    assert fit.mean_field == pytest.approx(-models.MEAN_FIELD_RANGE * h_tip / b_tip, rel=1e-6)
 
 
 @pytest.mark.slow
