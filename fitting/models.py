@@ -54,6 +54,7 @@ from ._programs import _cached_program, _fingerprint
 __all__ = ["MODEL_NAMES", "CrossValidation", "Experiments", "MeanFieldWarning", "ModelFit",
            "compare", "cross_validate", "experiments", "fit_model", "replay", "traced"]
 
+
 class MeanFieldWarning(readers.LoopDataWarning):
     """A Preisach fit's mean field (:func:`fit_model`) at the end of its search range: the
     cycles do not set it. The message is one line."""

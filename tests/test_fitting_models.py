@@ -164,6 +164,14 @@ def test_a_preisach_fit_takes_its_mean_field_from_a_steady_loop_and_keeps_the_lo
     assert _steady_loop_area(plain.model, 0.04) / _steady_loop_area(truth, 0.04) < 0.85
 
 
+def test_the_ge_table_fit_says_it_leaves_the_steady_loops_out(tmp_path, capsys):
+    out = tmp_path / "ge.json"
+    assert main(["fit", JA_LOOPS, "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "the GE table does not use the steady loops (cycle0.15)" in err
+    assert read_model_file(out).model.coefficients.shape[0] == 11
+
+
 @pytest.mark.slow
 def test_a_mean_field_the_cycles_do_not_set_is_warned_about():
     """Without the reversal curve from H = 0 (the one that covers the steady loop's fields at

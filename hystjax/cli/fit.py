@@ -148,6 +148,10 @@ def _fit_loops(args) -> int:
         loop_sets.append(loops)
     if args.model != "ge1964":
         return _fit_models(args, loop_sets)
+    cycles = [br.name for ls in loop_sets for br in ls.cycles()]
+    if cycles:
+        print(f"hystjax: the GE table does not use the steady loops ({', '.join(cycles)}); "
+              "--model preisach or all fits and judges the models on them", file=sys.stderr)
     try:
         result = workflow.fit_loops(loop_sets, **settings)
     except workflow.FitInputError as exc:
