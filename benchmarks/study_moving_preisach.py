@@ -59,15 +59,7 @@ def main(argv=None) -> int:
     truth = study._ja_truth(h_tip)
     b_tip = float(truth.tip()[1])
 
-    up = np.linspace(-h_tip, h_tip, n)
-    shapes = [("major-ascending", "major-ascending", up),
-              ("major-descending", "major-descending", up[::-1])]
-    shapes += [(f"ascending-{f:+.1f}", "ascending", np.linspace(f * h_tip, h_tip, n))
-               for f in (-0.8, -0.4, 0.0, 0.4)]
-    shapes += [("descending+0.3", "descending", np.linspace(0.3 * h_tip, -0.75 * h_tip, n))]
-    ex = models.experiments([readers.Branch(a, k, h, np.zeros_like(h)) for a, k, h in shapes])
-    b = np.asarray(models.traced(truth, ex.fields, ex.direction))
-    measured = [(a, k, h, b[i][ex.compared[i] > 0][: h.size]) for i, (a, k, h) in enumerate(shapes)]
+    measured = study.ja_rod_branches(h_tip, n)
 
     rng = np.random.default_rng(7)
     paths = []
@@ -87,7 +79,8 @@ def main(argv=None) -> int:
           f"(RMS as % of B_tip); loop-energy ratios traced/true at {', '.join(map(str, JUDGED))}")
     rows = []
     for alpha in alphas:
-        branches = [readers.Branch(a, k, h + alpha * bb, bb) for a, k, h, bb in measured]
+        branches = [readers.Branch(b.name, b.kind, b.h_oe + alpha * b.b_g, b.b_g)
+                    for b in measured]
         t0 = time.perf_counter()
         fit = models.fit_model("preisach", branches, d_m=-alpha if alpha else None)
         took = time.perf_counter() - t0
@@ -101,9 +94,7 @@ def main(argv=None) -> int:
     best = min(rows)[1]
     print(f"alpha chosen by the training loop's area alone: {best:.3g} Oe/G")
 
-    train = cycles[0][np.argmin(cycles[0]):].tolist() + cycles[0][:np.argmin(cycles[0])].tolist()
-    given = models.replay(truth, [readers.Branch(a, k, h, np.zeros_like(h)) for a, k, h, _ in measured]
-                          + [readers.Branch("cycle", "cycle", np.asarray(train), np.zeros(len(train)))])
+    given = study.ja_rod_branches(h_tip, n, cycle=args.train, cycle_samples=phase.size)
     t0 = time.perf_counter()
     fit = models.fit_model("preisach", given)
     took = time.perf_counter() - t0

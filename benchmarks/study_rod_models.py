@@ -109,6 +109,25 @@ def _ja_truth(h_tip):
     return JilesAtherton.create(10_000.0, 0.06, 0.04, 0.0, 0.25, h_tip=h_tip)
 
 
+def ja_rod_branches(h_tip=0.4, n=60, *, cycle=None, cycle_samples=120):
+    """The branches the Jiles-Atherton truth makes (H in Oe, B in G): its major loop both
+    ways, four reversal curves from the descending branch (at -0.8, -0.4, 0 and 0.4 of the
+    tip) and one from the ascending branch (+0.3 down to -0.75), ``n`` samples each; with
+    ``cycle`` (a fraction of the tip), also its steady loop there, ``cycle_samples`` in time
+    order from the smallest field (examples/ja-rod-loops.csv is this with cycle 0.15)."""
+    up = np.linspace(-h_tip, h_tip, n)
+    shapes = [("major-ascending", "major-ascending", up),
+              ("major-descending", "major-descending", up[::-1])]
+    shapes += [(f"ascending{f:+.1f}", "ascending", np.linspace(f * h_tip, h_tip, n))
+               for f in (-0.8, -0.4, 0.0, 0.4)]
+    shapes += [("descending+0.3", "descending", np.linspace(0.3 * h_tip, -0.75 * h_tip, n))]
+    if cycle is not None:
+        phase = np.linspace(0.0, 2.0 * np.pi, cycle_samples, endpoint=False)
+        shapes += [(f"cycle{cycle:g}", "cycle", -cycle * h_tip * np.cos(phase))]
+    return models.replay(_ja_truth(h_tip), [readers.Branch(a, k, h, np.zeros_like(h))
+                                            for a, k, h in shapes])
+
+
 def congruency(fractions, h_tip=0.4, n=120):
     """How far the Jiles-Atherton truth is from the congruency that every Preisach model has.
     In a Preisach model the rise of B along an ascending branch from a reversal at H_r depends
@@ -135,15 +154,7 @@ def congruency(fractions, h_tip=0.4, n=120):
 def cross_family(n_random, fractions, h_tip=0.4, n=60):
     """Every model fitted to a Jiles-Atherton rod's branches, judged by that rod."""
     truth = _ja_truth(h_tip)
-    up = np.linspace(-h_tip, h_tip, n)
-    shapes = [("major-ascending", "major-ascending", up), ("major-descending", "major-descending", up[::-1])]
-    shapes += [(f"ascending-{f:+.1f}", "ascending", np.linspace(f * h_tip, h_tip, n))
-               for f in (-0.8, -0.4, 0.0, 0.4)]
-    shapes += [("descending+0.3", "descending", np.linspace(0.3 * h_tip, -0.75 * h_tip, n))]
-    ex = models.experiments([readers.Branch(a, k, h, np.zeros_like(h)) for a, k, h in shapes])
-    b = np.asarray(models.traced(truth, ex.fields, ex.direction))
-    branches = [readers.Branch(a, k, h, b[i][ex.compared[i] > 0][: h.size])
-                for i, (a, k, h) in enumerate(shapes)]
+    branches = ja_rod_branches(h_tip, n)
     rng = np.random.default_rng(7)
     paths = []
     for _ in range(n_random):

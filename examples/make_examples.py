@@ -7,10 +7,11 @@
   real tables come from digitized loops with the fitting tools (``hystjax fit``).
 * ``orbit-field.csv``: 20 orbits of the field along a Y rod (benchmarks/orbit_field.py), H in Oe,
   200 accepted steps per orbit.
-* ``ja-rod-loops.csv``: the SYNTHETIC loops a Jiles-Atherton rod (:data:`JA_ROD`) makes: its
-  major loop both ways, four reversal curves from the descending branch, one from the ascending
-  branch (60 samples each) and its steady loop at 0.15 of the tip (120 samples), in the rod's
-  field (no demagnetisation). A known truth of another family than Preisach's, for
+* ``ja-rod-loops.csv``: the SYNTHETIC loops a Jiles-Atherton rod makes (the truth of
+  benchmarks/study_rod_models.py, Js 10 kG, a 0.06 Oe, k 0.04 Oe, alpha 0, c 0.25, tip 0.4 Oe;
+  its ``ja_rod_branches``): the major loop both ways, four reversal curves from the descending
+  branch, one from the ascending branch (60 samples each) and the steady loop at 0.15 of the
+  tip (120 samples), in the rod's field (no demagnetisation). A known truth of another family than Preisach's, for
   ``hystjax fit --model preisach|all`` and its mean field.
 """
 
@@ -27,30 +28,11 @@ sys.path[:0] = [os.path.join(HERE, "..", "tests"), os.path.join(HERE, "..", "ben
 import numpy as np
 from analytic_loop import PROVENANCE, make_curves
 from orbit_field import orbit_field
+from study_rod_models import ja_rod_branches
 
 import hystjax
-from fitting import models, readers, surrogate
+from fitting import surrogate
 from hystjax.fieldio import write_columns_csv
-
-#: The Jiles-Atherton rod of ``ja-rod-loops.csv`` (benchmarks/study_rod_models.py's truth):
-#: Js 10 kG, a 0.06 Oe, k 0.04 Oe, alpha 0, c 0.25, major loop tip 0.4 Oe.
-JA_ROD = {"j_s": 10_000.0, "a": 0.06, "k": 0.04, "alpha": 0.0, "c": 0.25, "h_tip": 0.4}
-
-
-def ja_rod_loops(samples: int = 60, cycle_samples: int = 120) -> list[readers.Branch]:
-    """The branches of ``ja-rod-loops.csv`` (H in Oe, B in G)."""
-    h_tip = JA_ROD["h_tip"]
-    up = np.linspace(-h_tip, h_tip, samples)
-    shapes = [("major-ascending", "major-ascending", up),
-              ("major-descending", "major-descending", up[::-1])]
-    shapes += [(f"ascending{f:+.1f}", "ascending", np.linspace(f * h_tip, h_tip, samples))
-               for f in (-0.8, -0.4, 0.0, 0.4)]
-    shapes += [("descending+0.3", "descending", np.linspace(0.3 * h_tip, -0.75 * h_tip, samples))]
-    phase = np.linspace(0.0, 2.0 * np.pi, cycle_samples, endpoint=False)
-    shapes += [("cycle0.15", "cycle", -0.15 * h_tip * np.cos(phase))]
-    truth = hystjax.JilesAtherton.create(JA_ROD["j_s"], JA_ROD["a"], JA_ROD["k"], JA_ROD["alpha"],
-                                         JA_ROD["c"], h_tip=h_tip)
-    return models.replay(truth, [readers.Branch(n, k, h, np.zeros_like(h)) for n, k, h in shapes])
 
 
 def main():
@@ -61,7 +43,8 @@ def main():
         os.path.join(HERE, "orbit-field.csv"),
         {"orbit": np.arange(h.size) / steps_per_orbit, "H": np.round(h, 6)},
     )
-    surrogate.write_long_csv(os.path.join(HERE, "ja-rod-loops.csv"), ja_rod_loops(), provenance=[
+    surrogate.write_long_csv(os.path.join(HERE, "ja-rod-loops.csv"), ja_rod_branches(cycle=0.15),
+                             provenance=[
         ("SYNTHETIC: the loops of a Jiles-Atherton rod (Js 10 kG, a 0.06 Oe, k 0.04 Oe, alpha 0, "
          "c 0.25; major loop tip 0.4 Oe), traced by hystjax.JilesAtherton in the rod's field "
          "(examples/make_examples.py)"),

@@ -27,13 +27,15 @@ def _fingerprint(*trees) -> str:
     return h.hexdigest()
 
 
-def _cached_program(key, build):
-    """The program stored under ``key``, made by ``build()`` the first time (the last
-    :data:`_PROGRAMS_KEPT` are kept)."""
-    if key in _PROGRAMS:
-        _PROGRAMS.move_to_end(key)
+def _cached_program(key, build, *, store: collections.OrderedDict = _PROGRAMS,
+                    kept: int = _PROGRAMS_KEPT):
+    """The value stored under ``key``, made by ``build()`` the first time: a compiled program
+    in :data:`_PROGRAMS` (the last :data:`_PROGRAMS_KEPT` are kept), or in ``store``, of which
+    the last ``kept`` are kept."""
+    if key in store:
+        store.move_to_end(key)
     else:
-        _PROGRAMS[key] = build()
-        while len(_PROGRAMS) > _PROGRAMS_KEPT:
-            _PROGRAMS.popitem(last=False)
-    return _PROGRAMS[key]
+        store[key] = build()
+        while len(store) > kept:
+            store.popitem(last=False)
+    return store[key]

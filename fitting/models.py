@@ -509,15 +509,9 @@ def _design(ex: Experiments) -> everett.Design:
     """The Preisach table's linear map for the experiments ``ex`` (kept for reuse)."""
     key = _fingerprint(ex.fields, ex.direction, ex.h_tip, ex.compared,
                        0.0 if ex.centred is None else ex.centred)
-    if key in _DESIGNS:
-        _DESIGNS.move_to_end(key)
-        return _DESIGNS[key]
-    d = everett.design(traced, ex.fields, ex.direction, ex.h_tip, window=ex.compared,
-                       centred=ex.centred)
-    _DESIGNS[key] = d
-    while len(_DESIGNS) > _DESIGNS_KEPT:
-        _DESIGNS.popitem(last=False)
-    return d
+    return _cached_program(key, lambda: everett.design(
+        traced, ex.fields, ex.direction, ex.h_tip, window=ex.compared, centred=ex.centred),
+        store=_DESIGNS, kept=_DESIGNS_KEPT)
 
 
 def _fit(name, items, ex: Experiments, weights, table, *, steps, start, design,
