@@ -442,12 +442,21 @@ def _resolve(curves, state: RodState, h, br: Branches | None, rods_axis: bool,
     if br is None:
         br = (jax.vmap(branches, in_axes=(None, 0)) if rods_axis else branches)(curves, state)
     d, b, applies = per_rod(_common)(curves, state, br, h)
+    # Only the pops' results differ between the two paths; the reversal and the push (eqs.
+    # 48-61) are the same expressions of the same state in both, so they stay outside the
+    # ``lax.cond``, whose every output costs a copy in the steps that skip the full path.
+    popped = ("depth", "reset", "h_begin", "b_begin", "h_end", "b_end")
+
+    def common(_):
+        return tuple(getattr(d, f) for f in popped), b
 
     def full(_):
         dd, bb = per_rod(_full)(curves, state, br, h)
-        return jax.tree_util.tree_map(lambda c, f: jnp.where(applies, c, f), (d, b), (dd, bb))
+        return jax.tree_util.tree_map(lambda c, f: jnp.where(applies, c, f), common(None),
+                                      (tuple(getattr(dd, f) for f in popped), bb))
 
-    return jax.lax.cond(jnp.all(applies), lambda _: (d, b), full, None)
+    fields, b = jax.lax.cond(jnp.all(applies), common, full, None)
+    return d._replace(**dict(zip(popped, fields))), b
 
 
 def _push(stack, at, value, write, select: bool = False):
