@@ -24,14 +24,21 @@ os.environ.setdefault("HYSTJAX_NO_CACHE", "1")
 # JAX's in-memory cache holds a program per function object, so two tests that compile the same
 # program through two lambdas compile it twice; a persistent cache, kept in a temporary folder
 # for this session only, compiles it once. HYSTJAX_TEST_COMPILE_CACHE=1 turns it on. It is off
-# by default: it saved about 38 s of the suite, and a full run once crashed (a segmentation fault
-# inside JAX's write of an executable to that cache, jax/_src/compilation_cache.py,
-# put_executable_and_time) late in the session, which the same test alone did not repeat.
+# by default: it saved about a minute of the suite's 14 (822 s against 882 s, two workers), and
+# a full run once crashed (a segmentation fault inside JAX's write of an executable to that
+# cache, jax/_src/compilation_cache.py, put_executable_and_time) late in the session, which the
+# same test alone did not repeat.
 if os.environ.get("HYSTJAX_TEST_COMPILE_CACHE", "0") == "1":
-    _CACHE = tempfile.mkdtemp(prefix="hystjax-tests-jax-cache-")
-    atexit.register(shutil.rmtree, _CACHE, True)
+    # one folder for the session: pytest-xdist's workers use their parent's, which the parent
+    # (or a run without workers) removes when it exits
+    _WORKER = "PYTEST_XDIST_WORKER" in os.environ
+    _CACHE = os.path.join(tempfile.gettempdir(),
+                          f"hystjax-tests-jax-cache-{os.getppid() if _WORKER else os.getpid()}")
+    os.makedirs(_CACHE, exist_ok=True)
+    if not _WORKER:
+        atexit.register(shutil.rmtree, _CACHE, True)
     jax.config.update("jax_compilation_cache_dir", _CACHE)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.1)
 
 TESTS = Path(__file__).resolve().parent
 sys.path.insert(0, str(TESTS))
