@@ -269,6 +269,8 @@ def plot_rods(obs: dict, rod_model, path=None, *, title: str = ""):
     """Each rod's traced B-H path over the rod model's major loop (for a GE table, curve 1
     ascending, and its mirror image descending; :func:`hystjax.rodmodel.major_loop`). Writes
     ``path`` if given; returns the Figure."""
+    import jax
+
     from . import rodmodel
 
     h_rod, b_rod = obs["rod_H"], obs["rod_B"]
@@ -278,7 +280,7 @@ def plot_rods(obs: dict, rod_model, path=None, *, title: str = ""):
     fig, axes = new_figure(rows, cols, figsize=(5.5 * cols, 4.2 * rows), squeeze=False)
     h_tip, b_tip = (float(v) for v in rodmodel.tip(rod_model))
     h = np.linspace(-h_tip, h_tip, 400)
-    up = np.asarray(rodmodel.major_loop(rod_model, h))
+    up = np.asarray(jax.jit(rodmodel.major_loop)(rod_model, h))  # one program, not one per operation
     for i in range(n):
         ax = axes[i // cols][i % cols]
         ax.plot(h, up, color="0.6", lw=1, label="the model's major loop")
