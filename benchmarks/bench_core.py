@@ -16,7 +16,8 @@ Figures, all float64 on this process's CPU devices:
 1. one trajectory: ``jax.jit`` of :func:`hystjax.simulator.simulate` (one save per 100 steps,
    so ``observe`` costs 1 % of a step) against ``reference_numba.run``: compile time, steps/s,
    and XLA's FLOPs per step from the cost analysis of :func:`hystjax.simulator.advance` over
-   one step (which counts the environment at three times; a longer block needs two per step);
+   one step (which counts the environment at three times; a longer block needs two per step),
+   and the kernels XLA runs per step of the compiled loop with the time per kernel;
 2. a batch: ``jax.vmap`` of the same simulate over members released at different pitch angles,
    member-steps/s against the batch size, each member reading its own time from its state and
    ("shared") with the common start time passed as ``start_time``, which computes the
