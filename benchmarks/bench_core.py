@@ -38,7 +38,6 @@ import dataclasses
 import math
 import os
 import platform
-import re
 import sys
 import time
 from pathlib import Path
@@ -56,7 +55,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 try:
     import numba
     import reference_numba as ref
-    from timing import best_of
+    from timing import best_of, loop_kernels
 except ImportError as exc:  # the bench extra is optional
     raise SystemExit(f"bench_core.py needs numba: pip install -e '.[bench]' ({exc})") from None
 
@@ -70,27 +69,6 @@ def _step_flops(fn, *args) -> float:
     if isinstance(cost, (list, tuple)):
         cost = cost[0] if cost else {}
     return float((cost or {}).get("flops", math.nan))
-
-
-#: HLO instructions that run no kernel of their own (views, tuples, constants)
-_NOT_KERNELS = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast"}
-
-
-def _loop_kernels(compiled) -> int:
-    """Kernels XLA runs per pass of the largest loop body of a compiled program: the step of
-    ``simulate``'s inner scan. A ``conditional`` counts as one (and its taken branch's
-    kernels are not counted). XLA's CPU runtime launches each kernel separately; for kernels of
-    a few dozen floating-point operations the launch, not the arithmetic, sets their cost, so
-    the time per step is about this count times a cost per kernel."""
-    text = compiled.as_text()
-    bodies = set(re.findall(r"\bwhile\(.*?body=(%[\w.-]+)", text))
-    counts = []
-    for block in text.split("\n\n"):
-        head = block.strip().split(" ", 1)[0]
-        if head in bodies:
-            ops = re.findall(r"= [^=]*? ([a-z][\w-]*)\(", block)
-            counts.append(sum(op not in _NOT_KERNELS for op in ops))
-    return max(counts, default=0)
 
 
 def _problem(rod_update: str):
@@ -140,7 +118,7 @@ def main() -> None:
     compiled = one.lower(params, s0).compile()
     compile_s = time.perf_counter() - t0
     flops = _step_flops(lambda p, s: simulator.advance(p, config, s, 1), params, s0)
-    kernels = _loop_kernels(compiled)
+    kernels = loop_kernels(compiled)
     jax_one = steps / best_of(compiled, params, s0)
     numba_one = steps / best_of(ref.run, prepared, steps)
     print(f"\none trajectory, {steps:,d} steps:")

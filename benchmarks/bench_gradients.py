@@ -14,6 +14,11 @@ function of a factor on the rods' moment constant. Variants:
   ``steps_per_save = 20``);
 * ``two-level``: blocks and segments checkpointed (``"two-level"``, S ~ B ~ sqrt(N / 20)).
 
+Beside each variant's times it prints the kernels XLA runs per pass of the largest loop body of
+the compiled forward run and of the compiled gradient (:func:`timing.loop_kernels`): on the CPU
+a kernel's launch, not its few dozen floating-point operations, sets its cost, so the ratio of
+the two counts bounds how close the gradient can come to the forward run.
+
 Memory is XLA's plan for the compiled gradient (``memory_analysis()``: temp bytes), so the
 week-long gradient is measured without running it; the shorter run is timed.
 """
@@ -36,7 +41,7 @@ from hystjax import longrun, presets, simulator
 from hystjax.xla_cpu import prefer_cpu_flags
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from timing import best_of  # noqa: E402
+from timing import best_of, loop_kernels
 
 K = 20  # steps per block
 
@@ -113,14 +118,17 @@ def main() -> None:
 
     n_run = args.run_steps
     print(f"\ncost per step, timed over {n_run:,d} steps (best of 2, after compiling):")
-    print(f"{'variant':28s} {'forward':>12s} {'reverse grad':>14s} {'ratio':>7s}")
+    print(f"{'variant':28s} {'forward':>12s} {'reverse grad':>14s} {'ratio':>7s}   kernels per loop pass "
+          "(forward, gradient)")
     forward = None
     for key, label in VARIANTS.items():
         loss, n_exact, _ = loss_fn(key, n_run)
-        f = _time(jax.jit(loss), 1.0)
-        g = _time(jax.jit(jax.grad(loss)), 1.0)
+        fc = jax.jit(loss).lower(1.0).compile()
+        gc = jax.jit(jax.grad(loss)).lower(1.0).compile()
+        f, g = _time(fc, 1.0), _time(gc, 1.0)
         forward = forward or f
-        print(f"{label:28s} {f / n_exact * 1e6:9.2f} us {g / n_exact * 1e6:11.2f} us {g / f:7.2f}", flush=True)
+        print(f"{label:28s} {f / n_exact * 1e6:9.2f} us {g / n_exact * 1e6:11.2f} us {g / f:7.2f}   "
+              f"{loop_kernels(fc)}, {loop_kernels(gc)}", flush=True)
     loss, n_exact, _ = loss_fn("two-level", n_run)
     jvp = _time(jax.jit(lambda s: jax.jvp(loss, (s,), (1.0,))), 1.0)
     jac3 = _time(jax.jit(jax.jacfwd(loss)), jnp.ones(3))
