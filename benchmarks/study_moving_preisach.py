@@ -27,7 +27,6 @@ its figures are printed on the same held-out loops and histories.
 from __future__ import annotations
 
 import argparse
-import itertools
 import time
 
 import jax
@@ -61,17 +60,12 @@ def main(argv=None) -> int:
 
     measured = study.ja_rod_branches(h_tip, n)
 
-    rng = np.random.default_rng(7)
-    paths = []
-    for _ in range(args.random):
-        pts = np.concatenate([[-h_tip], rng.uniform(-0.95, 0.95, 12) * h_tip])
-        paths.append(np.concatenate([np.linspace(a, c, 40, endpoint=False)
-                                     for a, c in itertools.pairwise(pts)]))
+    paths = study.random_histories(h_tip, args.random)
     phase = np.linspace(0.0, 2.0 * np.pi, 240, endpoint=False)
     amplitudes = (args.train, *JUDGED)
     cycles = [-f * h_tip * np.cos(phase) for f in amplitudes]
     drives = np.stack([np.tile(c, 3) for c in cycles])
-    b_true = study._traced(truth, np.stack(paths))
+    b_true = study._traced(truth, paths)
     true_areas = [_steady_loop_area(t, c) for t, c in zip(study._traced(truth, drives), cycles, strict=True)]
 
     print(f"truth: a Jiles-Atherton rod (B_tip {b_tip:.0f} G), {len(measured)} branches of {n} "
@@ -84,7 +78,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         fit = models.fit_model("preisach", branches, d_m=-alpha if alpha else None)
         took = time.perf_counter() - t0
-        rms = np.sqrt(np.mean((study._traced(fit.model, np.stack(paths)) - b_true) ** 2)) / b_tip
+        rms = np.sqrt(np.mean((study._traced(fit.model, paths) - b_true) ** 2)) / b_tip
         areas = [_steady_loop_area(t, c) / a for t, c, a in
                  zip(study._traced(fit.model, drives), cycles, true_areas, strict=True)]
         rows.append((abs(areas[0] - 1.0), alpha))
@@ -98,7 +92,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     fit = models.fit_model("preisach", given)
     took = time.perf_counter() - t0
-    rms = np.sqrt(np.mean((study._traced(fit.model, np.stack(paths)) - b_true) ** 2)) / b_tip
+    rms = np.sqrt(np.mean((study._traced(fit.model, paths) - b_true) ** 2)) / b_tip
     areas = [_steady_loop_area(t, c) / a for t, c, a in
              zip(study._traced(fit.model, drives), cycles, true_areas, strict=True)]
     print(f"fit_model with the training loop as a cycle (fit {took:.0f} s): alpha "

@@ -23,8 +23,9 @@ far that rod is from the congruency of minor loops that every Preisach model has
 from __future__ import annotations
 
 import argparse
-import itertools
+import sys
 import time
+from pathlib import Path
 
 import jax
 
@@ -35,6 +36,9 @@ import numpy as np
 
 from fitting import ge1964, joint, models, readers, surrogate, validation
 from hystjax import JilesAtherton, tracing
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from helpers import random_histories
 
 
 def loop_area_ratios(model, truth, *, h_m_oe, d_m, h_tip, fractions, samples=240, cycles=3):
@@ -155,15 +159,10 @@ def cross_family(n_random, fractions, h_tip=0.4, n=60):
     """Every model fitted to a Jiles-Atherton rod's branches, judged by that rod."""
     truth = _ja_truth(h_tip)
     branches = ja_rod_branches(h_tip, n)
-    rng = np.random.default_rng(7)
-    paths = []
-    for _ in range(n_random):
-        pts = np.concatenate([[-h_tip], rng.uniform(-0.95, 0.95, 12) * h_tip])
-        paths.append(np.concatenate([np.linspace(a, c, 40, endpoint=False)
-                                     for a, c in itertools.pairwise(pts)]))
+    paths = random_histories(h_tip, n_random)
     phase = np.linspace(0.0, 2.0 * np.pi, 240, endpoint=False)
     cycles = [np.tile(-f * h_tip * np.cos(phase), 3) for f in fractions]
-    b_true, loops_true = _traced(truth, np.stack(paths)), _traced(truth, np.stack(cycles))
+    b_true, loops_true = _traced(truth, paths), _traced(truth, np.stack(cycles))
     b_tip = float(truth.tip()[1])
     print(f"\ntruth: a Jiles-Atherton rod (B_tip {b_tip:.0f} G), {len(branches)} branches of {n} "
           f"samples; {n_random} random histories; errors RMS as % of B_tip")
@@ -171,7 +170,7 @@ def cross_family(n_random, fractions, h_tip=0.4, n=60):
         t0 = time.perf_counter()
         fit = models.fit_model(name, branches)
         took = time.perf_counter() - t0
-        rms = np.sqrt(np.mean((_traced(fit.model, np.stack(paths)) - b_true) ** 2)) / b_tip
+        rms = np.sqrt(np.mean((_traced(fit.model, paths) - b_true) ** 2)) / b_tip
         loops = _traced(fit.model, np.stack(cycles))
         ratios = [_area(c[-240:], lf[-240:]) / _area(c[-240:], lt[-240:])
                   for c, lf, lt in zip(cycles, loops, loops_true, strict=True)]

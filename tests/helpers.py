@@ -1,10 +1,12 @@
 """Test helpers shared across the suite: the presets built once, pytree comparison, a circular
-orbit and its gravity-gradient Jacobi integral, a count of XLA compilations."""
+orbit and its gravity-gradient Jacobi integral, a count of XLA compilations, random field
+histories inside a major loop."""
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 
 import jax
 import jax.numpy as jnp
@@ -117,3 +119,16 @@ class CompileCounter:
     def __exit__(self, *exc):
         jax.monitoring.unregister_event_duration_listener(self._listener)
         return False
+
+
+def random_histories(h_tip: float, count: int, *, seed: int = 7, turns: int = 12, samples: int = 40):
+    """``count`` applied-field histories (Oe), each from the negative tip ``-h_tip`` through
+    ``turns`` random turning points within 0.95 of the tip, ``samples`` evenly spaced fields per
+    leg: an array (count, turns * samples)."""
+    rng = np.random.default_rng(seed)
+    paths = []
+    for _ in range(count):
+        pts = np.concatenate([[-h_tip], rng.uniform(-0.95, 0.95, turns) * h_tip])
+        paths.append(np.concatenate([np.linspace(a, b, samples, endpoint=False)
+                                     for a, b in itertools.pairwise(pts)]))
+    return np.stack(paths)

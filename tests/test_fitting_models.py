@@ -5,7 +5,6 @@ cross-family test's data come from a Jiles-Atherton rod that no other model can 
 
 from __future__ import annotations
 
-import itertools
 import json
 from pathlib import Path
 
@@ -13,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import CompileCounter
+from helpers import CompileCounter, random_histories
 
 from fitting import models, readers
 from hystjax import FlatleyHenretty, JilesAtherton, Preisach, read_model_file, tracing
@@ -86,15 +85,10 @@ def test_on_a_jiles_atherton_rod_the_jiles_atherton_fit_predicts_best():
 def _random_history_error(model, truth, h_tip=0.4, count=10):
     """RMS of ``model``'s B against ``truth``'s along ``count`` random applied-field histories
     inside the major loop of tip ``h_tip`` (Oe), as a fraction of the truth's B_tip."""
-    rng = np.random.default_rng(7)
-    paths = []
-    for _ in range(count):
-        pts = np.concatenate([[-h_tip], rng.uniform(-0.95, 0.95, 12) * h_tip])
-        paths.append(np.concatenate([np.linspace(a, b, 40, endpoint=False)
-                                     for a, b in itertools.pairwise(pts)]))
+    paths = jnp.asarray(random_histories(h_tip, count))
     run = jax.jit(jax.vmap(lambda m, h: tracing.trace(m, h, initial_increment=1.0).b,
                            in_axes=(None, 0)))
-    b_true, b_fit = (np.asarray(run(m, jnp.asarray(np.stack(paths)))) for m in (truth, model))
+    b_true, b_fit = (np.asarray(run(m, paths)) for m in (truth, model))
     return float(np.sqrt(np.mean((b_fit - b_true) ** 2))) / float(truth.tip()[1])
 
 
